@@ -1,0 +1,64 @@
+"""Error types. Raised deep in the library, turned into one-line messages by the CLI."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class FbperlError(Exception):
+    """Base class for every error a user can cause (bad input, bad config, bad data)."""
+
+
+class ConfigError(FbperlError):
+    """An unknown key, a wrong type or an impossible combination of settings."""
+
+
+class UnknownNameError(ConfigError):
+    """An agent, domain, task or key name that is not registered."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]):
+        valid = sorted(valid)
+        close = difflib.get_close_matches(name, valid, n=3)
+        hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        super().__init__(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(valid)}")
+        self.kind, self.name, self.valid = kind, name, valid
+
+
+class DatasetError(FbperlError):
+    """A dataset that is missing, corrupt, truncated or does not fit the domain."""
+
+
+class EnvironmentError_(FbperlError):
+    """A simulator problem the user can fix (e.g. no GL backend for rendering)."""
+
+
+class CheckpointError(FbperlError):
+    """A run directory or checkpoint that cannot be resumed or loaded."""
+
+
+class DivergenceError(FbperlError):
+    """Training produced NaN/Inf or blew up past the configured limit."""
+
+
+class MissingExtraError(FbperlError):
+    """An optional dependency is not installed."""
+
+    def __init__(self, package: str, extra: str, purpose: str):
+        super().__init__(
+            f"{purpose} needs the optional package {package!r}: pip install 'fbperl[{extra}]'"
+        )
+
+
+class NotImplementedYetError(FbperlError):
+    """A documented command whose implementation has not landed yet."""
+
+
+def require(package: str, extra: str, purpose: str):
+    """Import an optional dependency or raise MissingExtraError naming the pip extra."""
+    import importlib
+
+    try:
+        return importlib.import_module(package)
+    except ImportError as exc:
+        raise MissingExtraError(package, extra, purpose) from exc
