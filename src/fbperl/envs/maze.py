@@ -1,0 +1,140 @@
+"""Point-mass maze: four rooms, four reach tasks, named goal positions (SPEC §5).
+
+Geometry and dynamics live in ``assets/point_mass_maze.xml``. Observation =
+(x, y, vx, vy). A reach task's reward is
+
+    r = near · small_control,
+    near = tolerance(‖p − g‖, bounds (0, 0.015), margin 0.015)          (gaussian, 0.1 at margin)
+    small_control = (4 + mean_i tolerance(u_i, (0, 0), margin 1, 0 at margin, quadratic)) / 5
+
+so a mass resting on the target with zero control earns 1 and full control scales it by 0.8.
+"""
+
+from __future__ import annotations
+
+import collections
+from pathlib import Path
+
+import fbperl.envs.simulator  # noqa: F401  (first: a clear error if dm_control cannot load)
+
+# isort: split
+import numpy as np
+from dm_control import mujoco
+from dm_control.suite import base, common
+from dm_control.utils import rewards
+
+from fbperl.envs.registry import TaskBuild
+
+ASSET_PATH = Path(__file__).parent / "assets" / "point_mass_maze.xml"
+
+TARGET_RADIUS = 0.015  # where `near` is 1; also its margin (near = 0.1 at 2 · radius)
+# A goal counts as reached within the radius where the reach reward's `near` term is 1.
+GOAL_SUCCESS_RADIUS = TARGET_RADIUS
+
+START_LOW = np.array([-0.29, 0.15])  # start: uniform in the top-left room
+START_HIGH = np.array([-0.15, 0.29])
+
+REACH_TARGETS: dict[str, tuple[float, float]] = {
+    "reach_top_left": (-0.15, 0.15),
+    "reach_top_right": (0.15, 0.15),
+    "reach_bottom_left": (-0.15, -0.15),
+    "reach_bottom_right": (0.15, -0.15),
+}
+
+_ROOM_SIGNS = {"top_left": (-1, 1), "top_right": (1, 1), "bottom_left": (-1, -1), "bottom_right": (1, -1)}
+
+
+def _room_goals() -> dict[str, tuple[float, float]]:
+    """Per room: its reach target (±.15, ±.15), the outer corner (±.25, ±.25), the inner corner (±.07, ±.07)."""
+    goals: dict[str, tuple[float, float]] = {}
+    for room, (sx, sy) in _ROOM_SIGNS.items():
+        goals[room] = (0.15 * sx, 0.15 * sy)
+        goals[f"{room}_outer_corner"] = (0.25 * sx, 0.25 * sy)
+        goals[f"{room}_inner_corner"] = (0.07 * sx, 0.07 * sy)
+    return goals
+
+
+# Fixed goal set for goal-reaching evaluation; every point is reachable by the mass
+# centre (|x|, |y| <= 0.29 and at least 0.03 from a divider's centre line).
+GOALS: dict[str, tuple[float, float]] = _room_goals()
+
+
+def goal_observation(xy) -> np.ndarray:
+    """Observation of the mass at rest at `xy`: (x, y, 0, 0) as float32."""
+    x, y = (float(v) for v in xy)
+    return np.array([x, y, 0.0, 0.0], dtype=np.float32)
+
+
+def goal_distance(obs, goal_xy) -> np.ndarray | float:
+    """‖obs[..., :2] − goal‖ for one observation (float) or a batch (array)."""
+    obs = np.asarray(obs, dtype=np.float64)
+    distance = np.linalg.norm(obs[..., :2] - np.asarray(goal_xy, dtype=np.float64), axis=-1)
+    return float(distance) if distance.ndim == 0 else distance
+
+
+def goal_success(final_obs, goal_xy, radius: float = GOAL_SUCCESS_RADIUS) -> bool:
+    """True when the final position is within `radius` (default 0.015) of the goal."""
+    return bool(goal_distance(final_obs, goal_xy) <= radius)
+
+
+class MazePhysics(mujoco.Physics):
+    """Physics with the two quantities the maze tasks read."""
+
+    def mass_position(self) -> np.ndarray:
+        """World (x, y, z) of the sphere's centre."""
+        return self.named.data.geom_xpos["pointmass"]
+
+    def distance_to(self, target_xyz: np.ndarray) -> float:
+        """Euclidean distance from the sphere's centre to `target_xyz`."""
+        return float(np.linalg.norm(target_xyz - self.mass_position()))
+
+
+def load_physics() -> MazePhysics:
+    """Compile the maze MJCF with dm_control's shared skybox / visual / material assets."""
+    return MazePhysics.from_xml_string(ASSET_PATH.read_text(), common.ASSETS)
+
+
+class ReachTarget(base.Task):
+    """Reach a fixed (x, y) from a start drawn uniformly in the top-left room."""
+
+    def __init__(self, target_xy: tuple[float, float], random=None):
+        # z = the mass's height, so the distance is purely planar
+        self._target = np.array([target_xy[0], target_xy[1], 0.01])
+        super().__init__(random=random)
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._target
+
+    def initialize_episode(self, physics):
+        """(x, y) ~ U([-0.29, -0.15] × [0.15, 0.29]) from the task's own RNG, zero velocity."""
+        physics.data.qpos[:] = self.random.uniform(START_LOW, START_HIGH)
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics):
+        """position (x, y), velocity (vx, vy) — dm_control's dict order."""
+        obs = collections.OrderedDict()
+        obs["position"] = physics.position()
+        obs["velocity"] = physics.velocity()
+        return obs
+
+    def get_reward(self, physics):
+        """near(‖p − g‖) · (4 + mean tolerance(u))/5, see the module docstring."""
+        control_reward = rewards.tolerance(physics.control(), margin=1, value_at_margin=0,
+                                           sigmoid="quadratic").mean()
+        small_control = (control_reward + 4) / 5
+        near = rewards.tolerance(physics.distance_to(self._target), bounds=(0, TARGET_RADIUS),
+                                 margin=TARGET_RADIUS)
+        return near * small_control
+
+
+def _reach_builder(target_xy: tuple[float, float]):
+    def build(random) -> TaskBuild:
+        physics = load_physics()
+        physics.named.model.geom_pos["target"] = np.array([target_xy[0], target_xy[1], 0.01])  # drawn only
+        return TaskBuild(physics, ReachTarget(target_xy, random=random), control_timestep=0.02)
+
+    return build
+
+
+TASK_BUILDERS = {name: _reach_builder(xy) for name, xy in REACH_TARGETS.items()}

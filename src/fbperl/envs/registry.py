@@ -1,0 +1,106 @@
+"""Domains and their tasks: static facts (dims, task names) without importing the simulator.
+
+The dims are checked against the built simulator by the test-suite, so configuration
+code can validate a dataset or an agent against a domain without loading MuJoCo.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from fbperl.registry import Registry
+
+
+@dataclass(frozen=True)
+class DomainSpec:
+    """Facts about one domain: flat observation, action and physics-state sizes and its tasks."""
+
+    name: str
+    obs_dim: int
+    action_dim: int
+    physics_dim: int  # len(qpos) + len(qvel) + len(act) = dm_control physics.get_state()
+    tasks: tuple[str, ...]
+    default_task: str
+    episode_length: int = 1000
+    discrete: bool = False
+
+
+# Default tasks are the ones ExoRL collected each domain's data on.
+DOMAINS: Registry[DomainSpec] = Registry("domain")
+
+DOMAINS.register(
+    "walker",
+    DomainSpec("walker", obs_dim=24, action_dim=6, physics_dim=18,
+               tasks=("stand", "walk", "run", "flip"), default_task="stand"),
+    help="dm_control planar walker (7 bodies, 6 actuated hinges)",
+)
+DOMAINS.register(
+    "quadruped",
+    DomainSpec("quadruped", obs_dim=78, action_dim=12, physics_dim=57,
+               tasks=("stand", "walk", "run", "jump", "roll", "roll_fast", "escape"),
+               default_task="walk"),
+    help="dm_control quadruped (free torso, 4 legs x 3 filtered position actuators)",
+)
+DOMAINS.register(
+    "point_mass_maze",
+    DomainSpec("point_mass_maze", obs_dim=4, action_dim=2, physics_dim=4,
+               tasks=("reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right"),
+               default_task="reach_top_left"),
+    help="planar point mass in a four-room maze (fbperl's own MJCF)",
+)
+
+# Module that defines `TASK_BUILDERS` for each domain; imported on first use because
+# importing dm_control costs about a second.
+_BUILDER_MODULES = {
+    "walker": "fbperl.envs.tasks.walker",
+    "quadruped": "fbperl.envs.tasks.quadruped",
+    "point_mass_maze": "fbperl.envs.maze",
+}
+
+
+@dataclass(frozen=True)
+class TaskBuild:
+    """What a task builder returns: a dm_control physics, a base.Task and the control period."""
+
+    physics: Any
+    task: Any
+    control_timestep: float
+
+
+TaskBuilder = Callable[[Any], TaskBuild]  # numpy RandomState -> TaskBuild
+
+
+def list_domains() -> list[str]:
+    """Names of every registered domain."""
+    return DOMAINS.names()
+
+
+def domain_spec(domain: str) -> DomainSpec:
+    """The DomainSpec of `domain`; UnknownNameError listing valid domains otherwise."""
+    return DOMAINS.get(domain)
+
+
+def list_tasks(domain: str) -> list[str]:
+    """Task names of `domain`, in the spec's order."""
+    return list(domain_spec(domain).tasks)
+
+
+def resolve_task(domain: str, task: str | None) -> str:
+    """Default task when `task` is None; UnknownNameError naming the domain's tasks otherwise."""
+    spec = domain_spec(domain)
+    if task is None:
+        return spec.default_task
+    task_names: Registry[str] = Registry(f"task of domain {domain!r}")
+    for name in spec.tasks:
+        task_names.register(name, name)
+    return task_names.get(task)
+
+
+def task_builder(domain: str, task: str) -> TaskBuilder:
+    """The builder for (domain, task), loading the domain's module on first use."""
+    task = resolve_task(domain, task)
+    builders: dict[str, TaskBuilder] = importlib.import_module(_BUILDER_MODULES[domain]).TASK_BUILDERS
+    return builders[task]

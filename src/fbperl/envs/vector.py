@@ -1,0 +1,217 @@
+"""Batched evaluation: n seeded environments stepped together, in worker processes or in-process.
+
+Env i is ``make_env(domain, task, seed + i)``, so a VectorEnv reproduces n sequential envs
+exactly. Each worker (fbperl/envs/worker.py) owns a contiguous block of envs and answers one
+message per call. On POSIX a worker is a fresh interpreter that imports only fbperl.envs:
+unlike fork it is safe next to CUDA and threads, and unlike spawn/forkserver it never
+re-imports the caller's main module (a training script holding torch). Workers are shut
+down on close(), on garbage collection, at interpreter exit and after any worker failure;
+a worker whose parent dies sees its socket close and exits.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import socket
+import subprocess
+import sys
+import weakref
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+import numpy as np
+
+from fbperl.envs.registry import domain_spec, resolve_task
+from fbperl.errors import EnvironmentError_, FbperlError
+
+_JOIN_TIMEOUT_S = 5.0
+
+
+class _Worker:
+    """One worker process (a subprocess.Popen or a multiprocessing.Process) and its connection."""
+
+    def __init__(self, process, conn: Connection):
+        self.process, self.conn = process, conn
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    @property
+    def exitcode(self) -> int | None:
+        return self.process.poll() if isinstance(self.process, subprocess.Popen) else self.process.exitcode
+
+    def is_alive(self) -> bool:
+        return self.exitcode is None
+
+    def join(self, timeout: float | None = None) -> None:
+        if isinstance(self.process, subprocess.Popen):
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        else:
+            self.process.join(timeout)
+
+    def kill(self) -> None:
+        self.process.kill()
+
+
+def _start_worker(domain: str, task: str, seeds: list[int]) -> _Worker:
+    """Start a worker serving `seeds`; on POSIX a fresh interpreter that imports only fbperl.envs."""
+    if os.name != "posix":
+        # no fd passing: spawn (which re-imports the caller's main module, guarded by __main__)
+        from fbperl.envs.worker import serve
+
+        context = mp.get_context("spawn")
+        parent_conn, child_conn = context.Pipe()
+        process = context.Process(target=serve, args=(child_conn,), daemon=True)
+        process.start()
+        child_conn.close()
+    else:
+        parent_sock, child_sock = socket.socketpair()
+        package_root = str(Path(__file__).resolve().parents[2])  # .../src, so fbperl imports as here
+        environment = dict(os.environ, OMP_NUM_THREADS="1",  # MuJoCo is single-threaded
+                           PYTHONPATH=os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")])))
+        with child_sock:
+            process = subprocess.Popen([sys.executable, "-m", "fbperl.envs.worker", str(child_sock.fileno())],
+                                       pass_fds=[child_sock.fileno()], env=environment, stdin=subprocess.DEVNULL)
+        parent_conn = Connection(parent_sock.detach())
+    parent_conn.send(("init", (domain, task, seeds)))
+    return _Worker(process, parent_conn)
+
+
+def _shutdown(workers: list[_Worker]) -> None:
+    """Ask workers to stop, then join; kill any that do not stop in time."""
+    for worker in workers:
+        try:
+            worker.conn.send(("close", None))
+        except (BrokenPipeError, OSError):
+            pass
+    for worker in workers:
+        worker.join(_JOIN_TIMEOUT_S)
+        if worker.is_alive():
+            worker.kill()
+            worker.join()
+        worker.conn.close()
+
+
+class VectorEnv:
+    """n envs of one task: reset() -> (n, obs_dim); step((n, dA)) -> (obs (n, obs_dim), rewards (n,), dones (n,))."""
+
+    def __init__(self, domain: str, task: str | None, num_envs: int, seed: int = 0,
+                 num_workers: int | None = None):
+        spec = domain_spec(domain)
+        self.domain, self.task = domain, resolve_task(domain, task)  # user errors raise here, not in a worker
+        if num_envs < 1:
+            raise FbperlError(f"VectorEnv needs num_envs >= 1, got {num_envs}")
+        self.num_envs, self.seed = num_envs, seed
+        self.obs_dim, self.action_dim, self.physics_dim = spec.obs_dim, spec.action_dim, spec.physics_dim
+        self.episode_length = spec.episode_length
+        if num_workers is None:
+            num_workers = min(num_envs, os.cpu_count() or 1)
+        self.num_workers = min(max(int(num_workers), 0), num_envs)
+        seeds = [seed + i for i in range(num_envs)]
+        self._closed = False
+        self._local_envs = []
+        self._workers: list[_Worker] = []
+        # Runs on close(), on garbage collection and at interpreter exit, whichever is first;
+        # it holds the worker list, not self, so it never keeps the VectorEnv alive.
+        self._finalizer = weakref.finalize(self, _shutdown, self._workers)
+        if self.num_workers == 0:
+            from fbperl.envs.dmc import make_env
+
+            self._local_envs = [make_env(domain, self.task, s) for s in seeds]
+            self._blocks = [range(num_envs)]
+        else:
+            self._blocks = [block for block in np.array_split(np.arange(num_envs), self.num_workers)]
+            self._start_workers(seeds)
+
+    def _start_workers(self, seeds: list[int]) -> None:
+        try:
+            for block in self._blocks:
+                self._workers.append(_start_worker(self.domain, self.task, [seeds[i] for i in block]))
+            self._gather()  # each worker answers "init" once its envs are built
+        except BaseException:
+            self.close()
+            raise
+
+    # ---- messaging ---------------------------------------------------------------------------
+
+    def _gather(self) -> list:
+        results, failure = [], None
+        for index, worker in enumerate(self._workers):
+            try:
+                status, payload = worker.conn.recv()
+            except (EOFError, OSError):
+                self._workers[index].join(1.0)
+                status, payload = "error", (False, f"worker {index} exited unexpectedly "
+                                                   f"(exit code {self._workers[index].exitcode})")
+            if status == "error":
+                failure = failure or (index, payload)
+            results.append(payload)
+        if failure is not None:
+            index, (user_error, message) = failure
+            self.close()
+            error_type = FbperlError if user_error else EnvironmentError_
+            raise error_type(f"VectorEnv({self.domain}/{self.task}) worker {index} failed: {message}")
+        return results
+
+    def _call(self, command: str, payloads: list | None = None) -> list:
+        if self._closed:
+            raise FbperlError("VectorEnv is closed")
+        if self._local_envs:
+            return [self._run_local(command, payloads[0] if payloads else None)]
+        for index, worker in enumerate(self._workers):
+            try:
+                worker.conn.send((command, None if payloads is None else payloads[index]))
+            except (BrokenPipeError, OSError):
+                pass  # the failure is reported by _gather
+        return self._gather()
+
+    def _run_local(self, command: str, actions):
+        if command == "reset":
+            return np.stack([env.reset() for env in self._local_envs])
+        if command == "step":
+            steps = [env.step(action) for env, action in zip(self._local_envs, actions)]
+            return tuple(np.array(column) for column in zip(*steps))
+        return np.stack([env.physics_state() for env in self._local_envs])
+
+    # ---- public API ------------------------------------------------------------------------------
+
+    def reset(self) -> np.ndarray:
+        """Reset every env; (num_envs, obs_dim) float32."""
+        return np.concatenate(self._call("reset"))
+
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step env i with actions[i]; (obs (n, obs_dim) float32, rewards (n,) float64, dones (n,) bool)."""
+        actions = np.asarray(actions, dtype=np.float64)  # exact for float32 input, like make_env
+        if actions.shape != (self.num_envs, self.action_dim):
+            raise FbperlError(f"VectorEnv.step: actions have shape {actions.shape}, "
+                              f"expected ({self.num_envs}, {self.action_dim})")
+        parts = self._call("step", [actions[np.asarray(block)] for block in self._blocks])
+        obs, rewards, dones = (np.concatenate(column) for column in zip(*parts))
+        return obs.astype(np.float32), rewards.astype(np.float64), dones.astype(bool)
+
+    def physics_states(self) -> np.ndarray:
+        """(num_envs, physics_dim) float64 physics states."""
+        return np.concatenate(self._call("physics"))
+
+    def close(self) -> None:
+        """Stop the workers (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        for env in self._local_envs:
+            env.close()
+        self._finalizer()
+
+    def __enter__(self) -> "VectorEnv":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def __len__(self) -> int:
+        return self.num_envs

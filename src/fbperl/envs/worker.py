@@ -1,0 +1,71 @@
+"""VectorEnv worker process: owns a block of envs and answers one message per call.
+
+Started as ``python -m fbperl.envs.worker FD`` with FD one end of a socket pair, so it
+imports only fbperl.envs — never the caller's main module (which may hold torch, CUDA or
+unguarded script code). Messages are (command, payload) tuples:
+
+    ("init", (domain, task, seeds)) -> None          ("reset", None) -> obs (k, obs_dim)
+    ("step", actions (k, dA)) -> (obs, rewards, dones)  ("physics", None) -> states (k, P)
+    ("close", None) -> None, then exit
+
+Every reply is ("ok", result) or ("error", (is_user_error, message with traceback)).
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+
+import numpy as np
+
+
+def serve(conn) -> None:
+    """Answer messages on `conn` until "close" or until the parent goes away."""
+    envs = []
+    try:
+        while True:
+            command, payload = conn.recv()
+            if command == "close":
+                conn.send(("ok", None))
+                return
+            try:
+                conn.send(("ok", _handle(envs, command, payload)))
+            except Exception as exc:  # reported to the parent, which raises it there
+                from fbperl.errors import FbperlError
+
+                message = f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+                conn.send(("error", (isinstance(exc, FbperlError), message)))
+                return  # the parent shuts the pool down after any failure
+    except (EOFError, OSError, KeyboardInterrupt):
+        return  # parent exited or closed the socket: nothing left to serve
+    finally:
+        for env in envs:
+            env.close()
+        conn.close()
+
+
+def _handle(envs: list, command: str, payload):
+    if command == "init":
+        from fbperl.envs.dmc import make_env
+
+        domain, task, seeds = payload
+        envs.extend(make_env(domain, task, seed) for seed in seeds)
+        return None
+    if command == "reset":
+        return np.stack([env.reset() for env in envs])
+    if command == "step":
+        steps = [env.step(action) for env, action in zip(envs, payload)]
+        return tuple(np.array(column) for column in zip(*steps))
+    if command == "physics":
+        return np.stack([env.physics_state() for env in envs])
+    raise ValueError(f"unknown VectorEnv command {command!r}")
+
+
+def main(argv: list[str]) -> None:
+    from multiprocessing.connection import Connection
+
+    serve(Connection(int(argv[1])))
+
+
+if __name__ == "__main__":
+    main(sys.argv)
