@@ -1,0 +1,169 @@
+"""`build_report`: runs in, a report folder out (tables, figures, CSVs, REPORT.md, index.html).
+
+Data flows one way: run dirs → Run → RunGroup → GroupResult (rliable statistics) → tables and figures → page.
+The folder is written to a staging directory beside ``out_dir`` and renamed into place at the end, so a
+failed report leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import os
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from fbperl.report.collect import ReportInputError, Run, load_runs
+from fbperl.report.groups import VARIANTS, RunIssue, group_runs
+from fbperl.report.reference import ThesisLookup
+from fbperl.report.render import Table, write_table
+from fbperl.report.stats import DEFAULT_REPS
+from fbperl.report.summary import GroupResult, summarise_groups, summary_records
+from fbperl.report.tables import dataset_average_table, per_dataset_table, statistics_table
+
+log = logging.getLogger("fbperl.report")
+
+REPORT_MARKER = "REPORT.md"  # a folder holding it was written by us and may be overwritten
+
+
+@dataclass
+class ReportResult:
+    """What build_report wrote and what it found."""
+
+    out_dir: Path
+    files: list[Path]
+    runs: list[Run]
+    issues: list[RunIssue]
+    results: list[GroupResult] = field(default_factory=list)
+
+
+def build_report(
+    run_paths: list[str | Path],
+    out_dir: str | Path,
+    *,
+    bootstrap_reps: int = DEFAULT_REPS,
+    thesis_tables: list[str] | None = None,
+    include_partial: bool = False,
+    overwrite: bool = False,
+    seed: int = 0,
+    progress: bool = False,
+) -> ReportResult:
+    """Load every run in or below ``run_paths`` and write the report folder ``out_dir``.
+
+    ``thesis_tables`` restricts (and orders) the thesis tables to compare with (e.g. ["6.3"]; ["none"]
+    for no comparison). Partial runs are listed and left out unless ``include_partial``.
+    """
+    out_dir = Path(out_dir)
+    if bootstrap_reps < 1:
+        raise ReportInputError(f"--bootstrap-reps must be at least 1, got {bootstrap_reps}")
+    _check_out_dir(out_dir, overwrite)
+    lookup = ThesisLookup(thesis_tables)
+    runs = load_runs(run_paths)
+    groups, issues = group_runs(runs, include_partial=include_partial)
+    for issue in issues:
+        log.warning("%s: %s%s", issue.where, issue.reason, " (left out)" if issue.excluded else "")
+    if not groups:
+        raise ReportInputError(f"none of the {len(runs)} runs found can be reported: {issues[0].where}: {issues[0].reason}")
+    log.info("%d runs in %d groups; bootstrapping with %d reps", len(runs), len(groups), bootstrap_reps)
+    results = summarise_groups(groups, reps=bootstrap_reps, seed=seed, progress=progress)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=_parent(out_dir)))
+    try:
+        _write_everything(staging, runs, issues, results, lookup, bootstrap_reps, seed, include_partial, progress)
+        _move_into_place(staging, out_dir)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    files = sorted(p for p in out_dir.rglob("*") if p.is_file())
+    log.info("wrote %d files to %s (open %s)", len(files), out_dir, out_dir / REPORT_MARKER)
+    return ReportResult(out_dir, files, runs, issues, results)
+
+
+def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, include_partial, progress) -> None:
+    from fbperl.report import contents, plots  # matplotlib is imported only when figures are drawn
+
+    tables = build_tables(results, lookup)
+    for table in tables:
+        write_table(table, folder / "tables")
+    write_csv(folder / "summary.csv", summary_records(results, lookup))
+    write_csv(folder / "runs.csv", contents.run_records(runs, issues))
+    colors = plots.arm_colors(results)
+    settings = sorted({r.key.setting for r in results})
+    figures: dict[tuple, dict[str, list[Path]]] = {}
+    bar = tqdm(settings, desc="figures", unit="setting", disable=not progress, file=sys.stderr)
+    for index, setting in enumerate(bar):
+        figures[setting] = {
+            "profile": plots.plot_profiles(results, setting, colors, folder / "figures", reps, seed + index),
+            "intervals": plots.plot_intervals(results, setting, colors, folder / "figures"),
+            "curves": plots.plot_learning_curves(results, setting, colors, folder / "figures", reps, seed + index),
+        }
+    blocks = contents.page_blocks(runs, issues, results, tables, figures, reps, seed, include_partial, lookup)
+    contents.write(blocks, folder)
+
+
+def build_tables(results: list[GroupResult], lookup: ThesisLookup) -> list[Table]:
+    """Table 6.3 layout per (dataset, size) and variant (best first, as the thesis), Tables 6.4/6.5
+    layout per size when it has several datasets, and one statistics table per setting."""
+    tables = []
+    dataset_sizes = sorted({(r.key.dataset, r.key.transitions) for r in results}, key=lambda d: (-d[1], d[0]))
+    for dataset, transitions in dataset_sizes:
+        for variant in reversed(VARIANTS):
+            tables.append(per_dataset_table(results, dataset, transitions, variant, lookup))
+    for transitions in sorted({t for _, t in dataset_sizes}, reverse=True):
+        if len({d for d, t in dataset_sizes if t == transitions}) > 1:
+            for variant in reversed(VARIANTS):
+                tables.append(dataset_average_table(results, transitions, variant, lookup))
+    for setting in sorted({r.key.setting for r in results}):
+        tables.append(statistics_table(results, setting))
+    return tables
+
+
+def write_csv(path: Path, records: list[dict]) -> None:
+    fieldnames = list(dict.fromkeys(k for r in records for k in r))
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fieldnames, lineterminator="\n")
+        writer.writeheader()
+        for record in records:
+            writer.writerow({k: _csv_cell(v) for k, v in record.items()})
+
+
+def _csv_cell(value):
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if value != value else repr(round(value, 6))
+    return value
+
+
+def _check_out_dir(out_dir: Path, overwrite: bool) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ReportInputError(f"--out {out_dir} is a file")
+    if out_dir.is_dir() and any(out_dir.iterdir()):
+        if not overwrite:
+            raise ReportInputError(f"--out {out_dir} exists and is not empty; pass --overwrite to replace it")
+        if not (out_dir / REPORT_MARKER).is_file():
+            raise ReportInputError(f"refusing to overwrite {out_dir}: it is not empty and holds no {REPORT_MARKER}")
+
+
+def _parent(out_dir: Path) -> Path:
+    parent = out_dir.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    return parent
+
+
+def _move_into_place(staging: Path, out_dir: Path) -> None:
+    """Replace ``out_dir`` by the finished staging folder (the old report is removed only now)."""
+    if out_dir.exists():
+        old = staging.with_name(staging.name + ".old")
+        os.replace(out_dir, old)
+        os.replace(staging, out_dir)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(staging, out_dir)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(out_dir, 0o777 & ~umask)  # mkdtemp made it 0700

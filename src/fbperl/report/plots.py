@@ -1,0 +1,166 @@
+"""Figures (PNG + PDF) for one (domain, dataset, size) setting: performance profiles and aggregate
+interval estimates drawn with rliable's plot_utils, and learning curves with 95% bootstrap bands.
+
+Performance profile: F(τ) = (1/NM) Σ_{n,m} 1[x_{n,m} > τ] over the runs × tasks scores (thesis eq. 6.2).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+if "matplotlib.pyplot" not in sys.modules:  # headless by default; respect a backend the caller already chose
+    matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from rliable import plot_utils  # noqa: E402
+
+from fbperl.report.collect import transitions_label  # noqa: E402
+from fbperl.report.groups import VARIANT_SHORT, VARIANTS  # noqa: E402
+from fbperl.report.render import safe_file_stem  # noqa: E402
+from fbperl.report.sorting import ordered_arms  # noqa: E402
+from fbperl.report.stats import DEFAULT_REPS, mean_curve_band, performance_profiles  # noqa: E402
+from fbperl.report.summary import GroupResult, arm_label  # noqa: E402
+
+FIGURE_FORMATS = ("png", "pdf")
+MAX_RETURN = 1000.0  # dm_control episode returns lie in [0, 1000]
+
+
+def arm_colors(results: list[GroupResult]) -> dict[str, tuple]:
+    """One colour per agent column, stable across every figure of a report."""
+    palette = plt.get_cmap("tab10").colors
+    return {arm_label(*arm): palette[i % len(palette)] for i, arm in enumerate(ordered_arms(r.arm for r in results))}
+
+
+def setting_stem(setting: tuple[str, str, int]) -> str:
+    domain, dataset, transitions = setting
+    return safe_file_stem(f"{domain}_{dataset}_{transitions_label(transitions)}")
+
+
+def setting_title(setting: tuple[str, str, int]) -> str:
+    domain, dataset, transitions = setting
+    return f"{domain} · {dataset} · {transitions_label(transitions)}"
+
+
+def plot_profiles(results: list[GroupResult], setting, colors, out_dir: Path, reps: int = DEFAULT_REPS,
+                  seed: int = 0) -> list[Path]:
+    """Score distributions (fraction of runs × tasks above τ) with 95% CIs, final and best side by side."""
+    chosen = [r for r in results if r.key.setting == setting]
+    top = max([MAX_RETURN] + [float(r.group.score_matrix(v).max()) for r in chosen for v in VARIANTS])
+    taus = np.linspace(0.0, top, 101)
+    fig, axes = plt.subplots(1, len(VARIANTS), figsize=(6 * len(VARIANTS), 4.2), squeeze=False)
+    for ax, variant in zip(axes[0], VARIANTS):
+        score_dict = {arm_label(*r.arm): r.group.score_matrix(variant) for r in chosen}
+        profiles, cis = performance_profiles(score_dict, taus, reps=reps, seed=seed)
+        plot_utils.plot_performance_profiles(
+            profiles, taus, performance_profile_cis=cis, ax=ax, colors=colors,
+            xlabel=r"Return $\tau$", ylabel=r"Fraction of runs with score $> \tau$",
+            labelsize="large", ticklabelsize="medium",
+        )
+        ax.set_title(f"{VARIANT_SHORT[variant]}", fontsize="large")
+        ax.legend(fontsize="medium", loc="upper right")
+    fig.suptitle(f"Performance profiles — {setting_title(setting)}", fontsize="x-large")
+    fig.tight_layout()
+    return save_figure(fig, out_dir / f"profile_{setting_stem(setting)}")
+
+
+def plot_intervals(results: list[GroupResult], setting, colors, out_dir: Path) -> list[Path]:
+    """IQM and mean over runs × tasks with their 95% stratified-bootstrap CIs, final and best."""
+    chosen = [r for r in results if r.key.setting == setting]
+    metric_names, points, intervals = [], {}, {}
+    for variant in VARIANTS:
+        metric_names += [f"IQM ({VARIANT_SHORT[variant]})", f"Mean ({VARIANT_SHORT[variant]})"]
+    for r in chosen:
+        label = arm_label(*r.arm)
+        stats = [r.domain_stats[v] for v in VARIANTS]
+        points[label] = np.array([x for s in stats for x in (s.iqm, s.mean)])
+        intervals[label] = np.array([[c.low, c.high] for s in stats for c in (s.iqm_ci, s.mean_ci)]).T
+    fig, axes = plot_utils.plot_interval_estimates(
+        points, intervals, metric_names=metric_names, algorithms=list(points), colors=colors,
+        xlabel="", subfigure_width=3.6, row_height=max(0.5, 2.0 / len(points)),
+    )
+    for ax in np.atleast_1d(axes):  # rliable's xx-large fonts crowd four panels; one x label per panel
+        ax.tick_params(labelsize="medium")
+        ax.set_xlabel("return", fontsize="medium")
+        ax.title.set_fontsize("large")
+    np.atleast_1d(axes)[0].tick_params(axis="y", labelsize="large")
+    fig.suptitle(f"Aggregates over runs × tasks, 95% stratified-bootstrap CIs — {setting_title(setting)}",
+                 fontsize="large", y=1.0 + 0.5 / fig.get_size_inches()[1])
+    return save_figure(fig, out_dir / f"intervals_{setting_stem(setting)}")
+
+
+def plot_learning_curves(results: list[GroupResult], setting, colors, out_dir: Path, reps: int = DEFAULT_REPS,
+                         seed: int = 0) -> list[Path]:
+    """Return vs training step per task (and the task average), mean over seeds with a 95% CI band."""
+    chosen = [r for r in results if r.key.setting == setting]
+    tasks = list(dict.fromkeys(t for r in chosen for t in r.group.tasks))
+    panels = [*tasks, "task average"]
+    ncols = min(3, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.4 * nrows), squeeze=False)
+    for r in chosen:
+        curves = _group_curves(r, tasks, reps, seed)
+        for ax, panel in zip(axes.flat, panels):
+            if panel not in curves:
+                continue
+            steps, mean, band = curves[panel]
+            color = colors[arm_label(*r.arm)]
+            ax.plot(steps, mean, color=color, linewidth=2, label=arm_label(*r.arm))
+            ax.fill_between(steps, band[0], band[1], color=color, alpha=0.2, linewidth=0)
+    for ax, panel in zip(axes.flat, panels):
+        ax.set_title(panel)
+        ax.set_xlabel("training step")
+        ax.set_ylabel("return")
+        ax.grid(True, alpha=0.25)
+    spare = list(axes.flat)[len(panels):]
+    for ax in spare:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if spare:
+        spare[0].legend(handles, labels, loc="center", fontsize="large", frameon=False)
+    else:
+        axes.flat[0].legend(fontsize="small")
+    fig.suptitle(f"Learning curves — {setting_title(setting)} (mean over seeds, 95% bootstrap CI)", fontsize="large")
+    fig.tight_layout()
+    return save_figure(fig, out_dir / f"curves_{setting_stem(setting)}")
+
+
+def _group_curves(result: GroupResult, tasks: list[str], reps: int, seed: int) -> dict[str, tuple]:
+    """Per panel: (steps, mean over seeds, 2 × steps CI); all panels bootstrapped in one rliable call."""
+    group = result.group
+    pieces = {t: group.curve_matrix(t) for t in tasks if t in group.tasks}
+    if not pieces:
+        return {}
+    pieces["task average"] = _task_average_curve(pieces, len(group.runs))
+    names = [name for name, (steps, _) in pieces.items() if steps.size]
+    mean, band = mean_curve_band(np.concatenate([pieces[n][1] for n in names], axis=1), reps=reps, seed=seed)
+    curves, start = {}, 0
+    for name in names:
+        stop = start + pieces[name][0].size
+        curves[name] = (pieces[name][0], mean[start:stop], band[:, start:stop])
+        start = stop
+    return curves
+
+
+def _task_average_curve(pieces: dict[str, tuple[np.ndarray, np.ndarray]], n_runs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per run, the mean over tasks at each step every task was evaluated at (NaN where a run lacks one)."""
+    common = sorted(set.intersection(*(set(steps.tolist()) for steps, _ in pieces.values())))
+    columns = [
+        np.mean([matrix[:, np.searchsorted(steps, step)] for steps, matrix in pieces.values()], axis=0)
+        for step in common
+    ]
+    return np.array(common, dtype=int), (np.stack(columns, axis=1) if columns else np.empty((n_runs, 0)))
+
+
+def save_figure(fig, stem: Path) -> list[Path]:
+    """Save ``stem``.png (150 dpi) and ``stem``.pdf, then close the figure."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in FIGURE_FORMATS:
+        path = stem.with_suffix(f".{fmt}")
+        fig.savefig(path, dpi=150, bbox_inches="tight")
+        paths.append(path)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,185 @@
+"""Point estimates and 95% stratified-bootstrap confidence intervals over seeds, computed with rliable.
+
+Scores come as rliable's (runs × tasks) matrix. Per task: mean, IQM and std over runs; per domain:
+rliable's aggregates over the whole matrix, IQM = trim_mean(scores, 25%) (the mean of the middle
+50% of the runs × tasks cells) and mean = (1/M) Σ_m mean_n x[n, m].
+
+rliable's StratifiedBootstrap draws its indices from NumPy's *global* generator (it ignores
+``random_state``), so every call here runs under ``seeded_global_rng`` to be reproducible and to leave
+the caller's global state untouched.
+
+Inside the bootstrap (thousands of resamples) IQMs and score distributions are evaluated with the
+NumPy forms of rliable's own formulas (``trimmed_mean_25``, ``score_distribution``): scipy's
+trim_mean costs ~0.5 ms a call in argument handling, which made a 2000-rep report take minutes. The
+tests pin both to rliable's ``aggregate_iqm`` and ``score_distributions``; point estimates use
+rliable's functions directly.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from rliable import library as rly_library
+from rliable import metrics as rly_metrics
+
+DEFAULT_REPS = 2000
+CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Interval:
+    low: float
+    high: float
+
+    def contains(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
+
+@dataclass(frozen=True)
+class ScoreStats:
+    """Statistics of one task (or one domain aggregate) over the runs of a group."""
+
+    n_runs: int
+    mean: float
+    std: float  # sample std over runs (ddof 1); NaN for a single run
+    iqm: float
+    mean_ci: Interval
+    iqm_ci: Interval
+
+
+@contextlib.contextmanager
+def seeded_global_rng(seed: int) -> Iterator[None]:
+    """Seed NumPy's global generator for the block, then restore the caller's state.
+
+    Also quiets rliable's per-call INFO line ("Calculating estimates for ..."), logged through absl.
+    """
+    saved = np.random.get_state()
+    absl_logger = logging.getLogger("absl")
+    saved_level = absl_logger.level
+    absl_logger.setLevel(logging.WARNING)
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
+        absl_logger.setLevel(saved_level)
+
+
+def trimmed_mean_25(values: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """scipy.stats.trim_mean(values, 0.25, axis): cut ⌊n/4⌋ values at each end, average the rest."""
+    values = np.asarray(values, dtype=float)
+    if axis is None:
+        values, axis = values.ravel(), 0
+    n = values.shape[axis]
+    low = int(0.25 * n)
+    high = n - low
+    kept = np.take(np.sort(values, axis=axis), np.arange(low, high), axis=axis)
+    return np.mean(kept, axis=axis)
+
+
+def score_distribution(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """rliable's score distribution: F(τ) = mean over all runs × tasks cells of 1[x > τ]."""
+    return (np.asarray(scores, dtype=float).reshape(-1, 1) > np.asarray(taus)[None, :]).mean(axis=0)
+
+
+def iqm(scores: np.ndarray) -> float:
+    """Interquartile mean as rliable computes it: scipy trim_mean(x, 0.25) over all cells."""
+    return float(rly_metrics.aggregate_iqm(np.asarray(scores, dtype=float)))
+
+
+def sample_std(values: np.ndarray) -> float:
+    """std = sqrt(Σ (x - x̄)² / (n - 1)); NaN when n < 2."""
+    values = np.asarray(values, dtype=float)
+    return float(np.std(values, ddof=1)) if values.size > 1 else math.nan
+
+
+def summarise_matrix(
+    scores: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0
+) -> tuple[list[ScoreStats], ScoreStats]:
+    """Per-task and domain-aggregate statistics of a (runs × tasks) matrix, in one rliable bootstrap.
+
+    The stratified bootstrap resamples runs independently within each task, so each task column's
+    interval is that task's own bootstrap and the aggregate's interval is rliable's usual one.
+    """
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or scores.shape[0] == 0 or scores.shape[1] == 0:
+        raise ValueError(f"expected a non-empty (runs x tasks) matrix, got shape {scores.shape}")
+    n_tasks = scores.shape[1]
+
+    def estimators(matrix: np.ndarray) -> np.ndarray:
+        return np.concatenate([
+            matrix.mean(axis=0),
+            trimmed_mean_25(matrix, axis=0),
+            [rly_metrics.aggregate_mean(matrix), trimmed_mean_25(matrix)],
+        ])
+
+    _, interval = _interval_estimates(scores, estimators, reps, seed)
+    point = np.concatenate([  # the same estimators, through rliable's own functions
+        [rly_metrics.aggregate_mean(scores[:, [m]]) for m in range(n_tasks)],
+        [rly_metrics.aggregate_iqm(scores[:, [m]]) for m in range(n_tasks)],
+        [rly_metrics.aggregate_mean(scores), rly_metrics.aggregate_iqm(scores)],
+    ])
+    tasks = [
+        ScoreStats(
+            n_runs=scores.shape[0],
+            mean=float(point[m]),
+            std=sample_std(scores[:, m]),
+            iqm=float(point[n_tasks + m]),
+            mean_ci=Interval(float(interval[0, m]), float(interval[1, m])),
+            iqm_ci=Interval(float(interval[0, n_tasks + m]), float(interval[1, n_tasks + m])),
+        )
+        for m in range(n_tasks)
+    ]
+    domain = ScoreStats(
+        n_runs=scores.shape[0],
+        mean=float(point[-2]),
+        std=sample_std(scores.mean(axis=1)),
+        iqm=float(point[-1]),
+        mean_ci=Interval(float(interval[0, -2]), float(interval[1, -2])),
+        iqm_ci=Interval(float(interval[0, -1]), float(interval[1, -1])),
+    )
+    return tasks, domain
+
+
+def mean_curve_band(matrix: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over runs at each step of a (runs × steps) matrix and its 95% CI (2 × steps).
+
+    NaN marks a step a run did not reach; steps are bootstrapped together with the runs that have
+    them (one rliable call per distinct set of runs), so a shorter run never turns a band into NaN.
+    """
+    matrix = np.asarray(matrix, dtype=float)
+    mean = np.full(matrix.shape[1], np.nan)
+    band = np.full((2, matrix.shape[1]), np.nan)
+    present = ~np.isnan(matrix)
+    for pattern in sorted({tuple(col) for col in present.T}):
+        rows = np.flatnonzero(pattern)
+        cols = np.flatnonzero((present.T == np.array(pattern)).all(axis=1))
+        if rows.size == 0:
+            continue
+        point, interval = _interval_estimates(matrix[np.ix_(rows, cols)], lambda m: m.mean(axis=0), reps, seed)
+        mean[cols], band[:, cols] = point, interval
+    return mean, band
+
+
+def performance_profiles(
+    score_dict: dict[str, np.ndarray], taus: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """rliable score distributions: F(τ) = fraction of (run, task) cells with score > τ, with 95% CIs."""
+    with seeded_global_rng(seed):
+        return rly_library.create_performance_profile(
+            score_dict, taus, custom_profile_func=score_distribution, reps=reps, confidence_interval_size=CONFIDENCE
+        )
+
+
+def _interval_estimates(scores: np.ndarray, func, reps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """rliable.get_interval_estimates for one matrix: point estimates and (2 × k) percentile CIs."""
+    with seeded_global_rng(seed):
+        point, interval = rly_library.get_interval_estimates(
+            {"scores": scores}, func, reps=reps, confidence_interval_size=CONFIDENCE
+        )
+    return np.atleast_1d(point["scores"]), np.asarray(interval["scores"]).reshape(2, -1)

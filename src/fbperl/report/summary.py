@@ -1,0 +1,94 @@
+"""Statistics of every group, both variants: the numbers every table, plot and CSV is drawn from.
+
+For a group with score matrix X (runs × tasks): per task m, mean_n X[n, m], std, IQM and 95% CIs;
+for the domain, rliable's aggregate mean and IQM over all of X (see ``stats.summarise_matrix``).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from tqdm import tqdm
+
+from fbperl.report.groups import VARIANTS, RunGroup
+from fbperl.report.reference import AVERAGE_TASK, PER_DATASET_TABLES, ThesisLookup, thesis_size_class
+from fbperl.report.stats import DEFAULT_REPS, ScoreStats, summarise_matrix
+
+
+@dataclass
+class GroupResult:
+    """A group and its statistics: ``task_stats[variant][task]`` and ``domain_stats[variant]``."""
+
+    group: RunGroup
+    task_stats: dict[str, dict[str, ScoreStats]]
+    domain_stats: dict[str, ScoreStats]
+
+    @property
+    def key(self):
+        return self.group.key
+
+    @property
+    def arm(self) -> tuple[str, str]:
+        """(agent, net): what a table column stands for."""
+        return (self.group.key.agent, self.group.key.net)
+
+
+def summarise_groups(
+    groups: list[RunGroup], reps: int = DEFAULT_REPS, seed: int = 0, progress: bool = False
+) -> list[GroupResult]:
+    """Run the rliable bootstrap for every group and variant (one bootstrap per group and variant)."""
+    results = []
+    bar = tqdm(groups, desc=f"bootstrap ({reps} reps)", unit="group", disable=not progress, file=sys.stderr)
+    for index, group in enumerate(bar):
+        task_stats, domain_stats = {}, {}
+        for offset, variant in enumerate(VARIANTS):
+            per_task, domain = summarise_matrix(group.score_matrix(variant), reps=reps, seed=seed + 2 * index + offset)
+            task_stats[variant] = dict(zip(group.tasks, per_task))
+            domain_stats[variant] = domain
+        results.append(GroupResult(group, task_stats, domain_stats))
+    return results
+
+
+def arm_label(agent: str, net: str) -> str:
+    """Column label: the agent, plus the net preset when it is not the default ``thesis``."""
+    return agent if net == "thesis" else f"{agent} [{net}]"
+
+
+def summary_records(results: list[GroupResult], lookup: ThesisLookup) -> list[dict]:
+    """Long-format rows (group × variant × task, plus 'all tasks') with every statistic and the thesis match."""
+    records = []
+    for result in results:
+        key = result.key
+        for variant in VARIANTS:
+            rows = [(t, "task", s) for t, s in result.task_stats[variant].items()]
+            rows.append(("all tasks", "domain", result.domain_stats[variant]))
+            for task, level, stats in rows:
+                records.append({
+                    "agent": key.agent, "net": key.net, "domain": key.domain, "dataset": key.dataset,
+                    "dataset_names": " ".join(sorted({r.dataset_name for r in result.group.runs})),
+                    "transitions": key.transitions, "task": task, "level": level, "variant": variant,
+                    "n_runs": stats.n_runs, "seeds": " ".join(map(str, result.group.seeds)),
+                    "partial_included": result.group.partial_included,
+                    "mean": stats.mean, "std": stats.std, "mean_ci_low": stats.mean_ci.low,
+                    "mean_ci_high": stats.mean_ci.high, "iqm": stats.iqm, "iqm_ci_low": stats.iqm_ci.low,
+                    "iqm_ci_high": stats.iqm_ci.high,
+                    **_thesis_match(result, task if level == "task" else AVERAGE_TASK, stats, lookup),
+                })
+    return records
+
+
+def _thesis_match(result: GroupResult, task: str, stats: ScoreStats, lookup: ThesisLookup) -> dict:
+    """The per-dataset thesis cell of a row and ours − thesis (by IQM where the thesis printed one)."""
+    key = result.key
+    size = thesis_size_class(key.transitions)
+    entry = lookup.cell(lookup.first_table(PER_DATASET_TABLES, key.dataset, size), key.dataset, size,
+                        key.domain, task, key.agent)
+    if entry is None:
+        return {"thesis_table": None, "thesis_value": None, "thesis_std": None, "thesis_statistic": None,
+                "diff_vs_thesis": None}
+    ours = stats.iqm if entry.compares_to_iqm else stats.mean
+    if task == AVERAGE_TASK and lookup.averaged_tasks(entry) != {(key.domain, t) for t in result.group.tasks}:
+        ours = None  # the thesis averaged other tasks: nothing to compare
+    return {"thesis_table": entry.table, "thesis_value": entry.mean, "thesis_std": entry.std,
+            "thesis_statistic": entry.statistic, "diff_vs_thesis": None if ours is None else ours - entry.mean}

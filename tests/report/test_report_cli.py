@@ -1,0 +1,119 @@
+"""`fbperl report` end to end: every file written, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from fbperl.cli import main
+
+
+def run_cli(capsys, *args):
+    code = main(["report", *map(str, args)])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def one_line_error(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.startswith("fbperl: error:")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_end_to_end_writes_every_file(tmp_path, make_run, capsys):
+    for agent in ("fb", "fbperl-light"):
+        for seed in range(3):
+            make_run(f"{agent}/s{seed}", agent=agent, seed=seed)
+    partial = make_run("fb/s3", agent="fb", seed=3, status="running", steps=(100_000,), steps_total=300_000)
+    out = tmp_path / "report"
+    code, stdout, _ = run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "20")
+    assert code == 0 and "REPORT.md" in stdout and "1 run(s) left out" in stdout
+    for name in ("REPORT.md", "index.html", "summary.csv", "runs.csv"):
+        assert (out / name).stat().st_size > 0
+    tables = {p.name for p in (out / "tables").iterdir()}
+    for stem in ("table_6.3_rnd_10M_best", "table_6.3_rnd_10M_final", "stats_walker_rnd_10M"):
+        assert {f"{stem}.md", f"{stem}.tex", f"{stem}.csv"} <= tables
+    assert all(p.read_text().isascii() for p in (out / "tables").glob("*.tex"))
+    figures = {p.name for p in (out / "figures").iterdir()}
+    for stem in ("profile_walker_rnd_10M", "intervals_walker_rnd_10M", "curves_walker_rnd_10M"):
+        assert {f"{stem}.png", f"{stem}.pdf"} <= figures
+    assert (out / "figures" / "profile_walker_rnd_10M.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "figures" / "curves_walker_rnd_10M.pdf").read_bytes()[:4] == b"%PDF"
+
+    report = (out / "REPORT.md").read_text()
+    assert "**7 runs** found" in report and "**6 used**" in report
+    assert "Partial runs: 1" in report and str(partial.resolve()) in report and "status running" in report
+    assert "best during training" in report and "thesis Table 6.3 convention" in report
+    assert "![Performance profiles" in report and "figures/curves_walker_rnd_10M.png" in report
+    assert "thesis 6.3" in report
+    html = (out / "index.html").read_text()
+    assert '<img src="figures/intervals_walker_rnd_10M.png"' in html and "<table>" in html
+    runs = list(csv.DictReader(open(out / "runs.csv")))
+    assert sorted(r["used"] for r in runs) == ["False"] + ["True"] * 6
+    assert not list(tmp_path.glob(".report.*"))  # no staging folder left behind
+
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", out)
+    assert code == 2 and "pass --overwrite" in one_line_error(err)
+
+
+def test_no_runs_found(tmp_path, capsys):
+    (tmp_path / "nothing").mkdir()
+    code, _, err = run_cli(capsys, tmp_path / "nothing", "--out", tmp_path / "out")
+    assert code == 2
+    assert "no runs found" in one_line_error(err) and str(tmp_path / "nothing") in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_corrupt_eval_csv_names_the_file(tmp_path, make_run, capsys):
+    good = make_run("good")
+    bad = make_run("bad", seed=1)
+    (bad / "eval.csv").write_text("step,task,kind,episode,return,success\n100000,stand,reward,0,oops,\n")
+    code, _, err = run_cli(capsys, good.parent, "--out", tmp_path / "out")
+    assert code == 2
+    line = one_line_error(err)
+    assert str(bad / "eval.csv") in line and "line 2" in line and "'oops' is not a number" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_only_partial_runs_is_an_error_unless_included(tmp_path, make_run, capsys):
+    make_run("r0", status="running")
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "out", "--bootstrap-reps", "5")
+    assert code == 2 and "none of the 1 runs found can be reported" in one_line_error(err)
+
+
+def test_bad_options(tmp_path, make_run, capsys):
+    make_run("r0")
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "out", "--thesis-table", "9.9")
+    assert code == 2 and "unknown thesis table '9.9'" in one_line_error(err)
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "out", "--bootstrap-reps", "0")
+    assert code == 2 and "--bootstrap-reps must be at least 1" in one_line_error(err)
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("do not delete")
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", precious, "--overwrite")
+    assert code == 2 and "refusing to overwrite" in one_line_error(err)
+    assert (precious / "thesis.tex").exists()
+
+
+def test_a_failure_while_writing_leaves_nothing_behind(tmp_path, make_run, monkeypatch):
+    from fbperl.report import build, plots
+
+    make_run("r0")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(plots, "plot_profiles", broken)
+    with pytest.raises(RuntimeError, match="disk full"):
+        build.build_report([tmp_path / "runs"], tmp_path / "out", bootstrap_reps=5)
+    assert not (tmp_path / "out").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]
+
+
+def test_help_mentions_final_and_best(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["report", "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert "--bootstrap-reps" in text and "--thesis-table" in text and "best" in text

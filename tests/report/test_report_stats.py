@@ -1,0 +1,114 @@
+"""Statistics: rliable's IQM convention, our fast forms equal rliable's, point estimates, CI coverage."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rliable import library as rly_library
+from rliable import metrics as rly_metrics
+
+from fbperl.report.stats import (
+    mean_curve_band, performance_profiles, sample_std, score_distribution, seeded_global_rng, summarise_matrix,
+    trimmed_mean_25,
+)
+
+
+def test_iqm_of_one_to_eight_is_mean_of_three_to_six():
+    scores = np.arange(1, 9, dtype=float).reshape(8, 1)  # 8 runs, 1 task
+    # rliable trims int(0.25 * 8) = 2 values at each end: mean(3, 4, 5, 6) = 4.5
+    assert rly_metrics.aggregate_iqm(scores) == pytest.approx(4.5)
+    assert trimmed_mean_25(scores) == pytest.approx(4.5)
+    per_task, domain = summarise_matrix(scores, reps=50)
+    assert per_task[0].iqm == pytest.approx(4.5) and domain.iqm == pytest.approx(4.5)
+    assert per_task[0].mean == pytest.approx(4.5)
+
+
+def test_iqm_trims_floor_of_a_quarter():
+    # 5 seeds: int(1.25) = 1 cut at each end -> mean(2, 3, 4); 3 seeds: nothing cut
+    assert trimmed_mean_25(np.array([1.0, 2, 3, 4, 100])) == pytest.approx(3.0)
+    assert trimmed_mean_25(np.array([1.0, 2, 30])) == pytest.approx(11.0)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 3), (3, 4), (5, 4), (7, 2), (10, 5), (13, 1)])
+def test_fast_trimmed_mean_equals_rliable_aggregate_iqm(shape):
+    rng = np.random.default_rng(sum(shape))
+    for _ in range(5):
+        scores = np.round(rng.gamma(2.0, 150.0, size=shape))  # rounding makes ties
+        assert trimmed_mean_25(scores) == pytest.approx(rly_metrics.aggregate_iqm(scores), rel=1e-12)
+        columns = trimmed_mean_25(scores, axis=0)
+        for m in range(shape[1]):
+            assert columns[m] == pytest.approx(rly_metrics.aggregate_iqm(scores[:, [m]]), rel=1e-12)
+
+
+def test_fast_score_distribution_equals_rliable():
+    rng = np.random.default_rng(3)
+    scores = rng.uniform(0, 1000, size=(5, 4))
+    taus = np.linspace(0, 1000, 21)
+    np.testing.assert_allclose(score_distribution(scores, taus), rly_library.score_distributions(scores, taus))
+
+
+def test_point_estimates_and_std_of_known_seeds():
+    scores = np.array([[100.0, 10.0], [200.0, 20.0], [300.0, 60.0]])
+    per_task, domain = summarise_matrix(scores, reps=100)
+    assert per_task[0].mean == pytest.approx(200.0)
+    assert per_task[0].std == pytest.approx(100.0)  # sample std (ddof 1)
+    assert per_task[1].mean == pytest.approx(30.0)
+    assert domain.mean == pytest.approx(115.0)
+    assert domain.std == pytest.approx(np.std([55.0, 110.0, 180.0], ddof=1))
+    assert domain.iqm == pytest.approx(rly_metrics.aggregate_iqm(scores))
+    for stats in (*per_task, domain):
+        assert stats.n_runs == 3
+        assert stats.mean_ci.low <= stats.mean <= stats.mean_ci.high
+
+
+def test_single_run_gives_degenerate_interval_and_nan_std():
+    per_task, domain = summarise_matrix(np.array([[5.0, 7.0]]), reps=20)
+    assert math.isnan(per_task[0].std) and math.isnan(sample_std(np.array([1.0])))
+    assert per_task[0].mean_ci.low == per_task[0].mean_ci.high == 5.0
+
+
+def test_bootstrap_is_reproducible_and_leaves_global_rng_alone():
+    scores = np.random.default_rng(1).normal(500, 50, size=(5, 3))
+    np.random.seed(123)
+    before = np.random.random()
+    np.random.seed(123)
+    first = summarise_matrix(scores, reps=200, seed=7)
+    after = np.random.random()
+    second = summarise_matrix(scores, reps=200, seed=7)
+    assert before == after  # the caller's global stream is untouched
+    assert first == second
+    with seeded_global_rng(7):
+        a = np.random.random()
+    with seeded_global_rng(7):
+        assert np.random.random() == a
+
+
+def test_mean_ci_covers_the_true_mean_at_about_the_nominal_rate():
+    """40 synthetic experiments × 4 tasks of 20 seeds from N(500 + 100 m, 80²): 95% CIs hold the truth."""
+    rng = np.random.default_rng(2024)
+    true_means = 500.0 + 100.0 * np.arange(4)
+    hits = total = 0
+    for repeat in range(40):
+        scores = rng.normal(true_means, 80.0, size=(20, 4))
+        per_task, _ = summarise_matrix(scores, reps=300, seed=repeat)
+        hits += sum(stats.mean_ci.contains(mu) for stats, mu in zip(per_task, true_means))
+        total += len(true_means)
+    assert hits / total >= 0.85
+
+
+def test_curve_band_handles_steps_a_run_did_not_reach():
+    matrix = np.array([[1.0, 2.0, 3.0], [3.0, 4.0, np.nan]])
+    mean, band = mean_curve_band(matrix, reps=50)
+    np.testing.assert_allclose(mean, [2.0, 3.0, 3.0])
+    assert band.shape == (2, 3)
+    assert np.all(band[0] <= mean + 1e-9) and np.all(mean <= band[1] + 1e-9)
+
+
+def test_performance_profile_is_fraction_above_tau():
+    scores = {"a": np.array([[100.0, 300.0], [500.0, 700.0]])}
+    taus = np.array([0.0, 200.0, 600.0, 800.0])
+    profiles, cis = performance_profiles(scores, taus, reps=50)
+    np.testing.assert_allclose(profiles["a"], [1.0, 0.75, 0.25, 0.0])
+    assert cis["a"].shape == (2, 4)
