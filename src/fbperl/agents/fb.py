@@ -1,0 +1,282 @@
+"""The FB training agent: one class for FB, FB-PERL-light/-regularized and the FB ablations.
+
+Variants are switches of :class:`~fbperl.config.AgentConfig` (single/double Q, O network,
+B regulariser, conservative penalty); the maths of each term lives in :mod:`fbperl.losses`.
+One update (SPEC section 3):
+
+1. z_i: Gaussian on the sqrt(d) sphere, or B(s'_perm(i)) with probability ``mix_ratio``;
+2. FB step on F, B (and O): measure loss + orthonormality (+ expectile loss for O, + B regulariser);
+3. actor step: maximise min_heads F(s, pi(s, z), z)^T z (continuous actions only);
+4. Polyak update of the F and B targets.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+
+import torch
+from torch import nn
+
+from fbperl import losses
+from fbperl.batch import Batch
+from fbperl.config import Config
+from fbperl.model import FBModel, ModelSpec, mix_z, sample_gaussian_z
+from fbperl.nets import OutOfSampleValue
+from fbperl.nets.init import init_weights
+
+
+class FBAgent:
+    """Networks, targets, optimisers and the update rule of every FB-family agent."""
+
+    def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
+                 device: str | torch.device = "cpu"):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        a = cfg.agent
+        torch.manual_seed(cfg.train.seed)
+        spec = ModelSpec(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads,
+                         discrete=discrete, arch=copy.deepcopy(cfg.arch),
+                         discrete_policy=a.discrete_policy, softmax_temperature=a.softmax_temperature)
+        self.model = FBModel(spec)
+        self.in_sample_value = (
+            OutOfSampleValue(obs_dim, a.z_dim, cfg.arch.o_hidden_dim, cfg.arch.o_layers) if a.o_network else None
+        )
+        if a.weight_init:
+            init_weights(self.model)
+            if self.in_sample_value is not None:
+                init_weights(self.in_sample_value)
+        self.model.to(self.device)
+        if self.in_sample_value is not None:
+            self.in_sample_value.to(self.device)
+        self.target_forward = _frozen_copy(self.model.forward_map)
+        self.target_backward = _frozen_copy(self.model.backward_map)
+
+        fb_params = list(self.model.forward_map.parameters()) + list(self.model.backward_map.parameters())
+        if self.in_sample_value is not None:
+            fb_params += list(self.in_sample_value.parameters())  # O is part of the FB module (thesis 5.2.3)
+        self.fb_optimizer = _optimizer(a, fb_params, a.lr)
+        self.actor_optimizer = _optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
+        self.schedulers = [_scheduler(a, opt) for opt in (self.fb_optimizer, self.actor_optimizer) if opt]
+        self.schedulers = [s for s in self.schedulers if s is not None]
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(cfg.train.seed + 1)
+        self.autocast = cfg.train.autocast == "bf16"
+        self.step = 0
+        # the conservative penalty (VC-FB / MC-FB) keeps a learnt Lagrange multiplier
+        self.log_alpha = None
+        if a.conservative != "none":
+            self.log_alpha = torch.tensor(float(torch.log(torch.tensor(a.conservative_alpha_init))),
+                                          device=self.device, requires_grad=not a.conservative_alpha_fixed)
+            self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=a.conservative_alpha_lr)
+
+    # -- z ------------------------------------------------------------------------------------
+    def sample_z(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """Training z: Gaussian, or B of a random batch state (the batch's next states, permuted)."""
+        b = next_obs.shape[0]
+        gaussian = sample_gaussian_z(b, self.cfg.agent.z_dim, self.generator, self.device)
+        if self.cfg.agent.mix_ratio == 0:
+            return gaussian
+        perm = torch.randperm(b, generator=self.generator, device=self.device)
+        with torch.no_grad():
+            backward_z = self.model.backward_map(next_obs[perm])
+        return mix_z(gaussian, backward_z, self.cfg.agent.mix_ratio, self.generator)
+
+    # -- update -------------------------------------------------------------------------------
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One gradient update of every network; returns named scalar metrics (device tensors)."""
+        z = self.sample_z(batch.next_obs)
+        metrics = self._update_fb(batch, z)
+        if self.model.actor is not None:
+            metrics.update(self._update_actor(batch.obs, z))
+        self._update_targets()
+        for scheduler in self.schedulers:
+            scheduler.step()
+        metrics["lr"] = torch.tensor(self.fb_optimizer.param_groups[0]["lr"])
+        self.step += 1
+        return metrics
+
+    def _autocast(self):
+        if self.autocast:
+            return torch.autocast(device_type=self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def _discount(self, batch: Batch) -> torch.Tensor:
+        gamma = self.cfg.agent.discount
+        if batch.discount is None:
+            return torch.full((len(batch),), gamma, device=self.device)
+        return gamma * batch.discount.reshape(-1)
+
+    def _target_measure(self, batch: Batch, z: torch.Tensor) -> torch.Tensor:
+        """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(s'_j), min over heads; O(s', z) replaces F^- with an O network."""
+        a = self.cfg.agent
+        target_b = self.target_backward(batch.next_obs)
+        if self.in_sample_value is not None:
+            return self.in_sample_value(batch.next_obs, z) @ target_b.T
+        if self.model.spec.discrete:
+            return self._discrete_target_measure(batch.next_obs, z, target_b)
+        next_action = self.model.actor(batch.next_obs, z)
+        noise = torch.randn(next_action.shape, generator=self.generator, device=self.device)
+        next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
+        target_f = self.target_forward(batch.next_obs, next_action, z)  # (heads, b, d)
+        return (target_f @ target_b.T).min(0).values
+
+    def _discrete_target_measure(self, next_obs, z, target_b):
+        """T_ij = min_k F^-_k(s'_i, a'_i, z_i)^T B^-(s'_j), a'_i greedy (or softmax) on min_k F^-_k . z."""
+        b, n = next_obs.shape[0], self.model.spec.action_dim
+        actions = torch.eye(n, device=self.device).repeat(b, 1)
+        target_f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
+        target_f = target_f.view(target_f.shape[0], b, n, -1)  # (heads, b, n, d)
+        q = (target_f * z[None, :, None, :]).sum(-1).min(0).values  # (b, n)
+        if self.cfg.agent.discrete_policy == "softmax":
+            weights = torch.softmax(q / self.cfg.agent.softmax_temperature, -1)
+        else:
+            weights = nn.functional.one_hot(q.argmax(-1), n).to(target_f.dtype)
+        chosen = (weights[None, :, :, None] * target_f).sum(2)  # (heads, b, d)
+        return (chosen @ target_b.T).min(0).values
+
+    def _update_fb(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
+        a = self.cfg.agent
+        discount = self._discount(batch)
+        with torch.no_grad(), self._autocast():
+            target_measure = self._target_measure(batch, z).float()
+        with self._autocast():
+            action = self.model.encode_action(batch.action)
+            forward = self.model.forward_map(batch.obs, action, z)  # (heads, b, d)
+            backward = self.model.backward_map(batch.next_obs)  # (b, d)
+            measure = (forward @ backward.T).float()
+        fb_loss, fb_off, fb_diag = losses.fb_measure_loss(measure, target_measure, discount)
+        ortho, ortho_off, ortho_diag = losses.orthonormality_loss(backward.float())
+        total = fb_loss + a.ortho_coef * ortho
+        metrics = {"fb_loss": fb_loss.detach(), "fb_off_diag": fb_off.detach(), "fb_diag": fb_diag.detach(),
+                   "ortho_loss": ortho.detach(), "ortho_off_diag": ortho_off.detach(),
+                   "ortho_diag": ortho_diag.detach()}
+        f_dot_z = (forward.float() * z).sum(-1).min(0).values  # (b,)
+        if self.in_sample_value is not None:
+            total = total + self._in_sample_terms(batch, z, f_dot_z, backward, discount, metrics)
+        if a.conservative != "none":
+            total = total + self._conservative_term(batch, z, forward, backward, metrics)
+        self.fb_optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.fb_optimizer.step()
+        metrics.update(_measure_diagnostics(measure.detach(), backward.detach()))
+        metrics["fz"] = f_dot_z.detach().mean()
+        metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
+        return metrics
+
+    def _in_sample_terms(self, batch, z, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+        """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
+        a = self.cfg.agent
+        o_dot_z = (self.in_sample_value(batch.obs, z) * z).sum(-1)
+        o_loss = losses.in_sample_value_loss(f_dot_z, o_dot_z, a.expectile)
+        metrics["o_loss"] = o_loss.detach()
+        metrics["o_error"] = (f_dot_z - o_dot_z).detach().abs().mean()
+        term = o_loss
+        if a.b_reg_coef > 0:
+            next_o_dot_z = (self.in_sample_value(batch.next_obs, z) * z).sum(-1)
+            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount)
+            metrics["b_reg_loss"] = b_reg.detach()
+            term = term + a.b_reg_coef * b_reg
+        return term
+
+    def _conservative_term(self, batch, z, forward, backward, metrics) -> torch.Tensor:
+        from fbperl.agents.conservative import conservative_loss
+
+        return conservative_loss(self, batch, z, forward, backward, metrics)
+
+    def _update_actor(self, obs: torch.Tensor, z: torch.Tensor) -> dict[str, torch.Tensor]:
+        with self._autocast():
+            action = self.model.actor(obs, z)
+            forward = self.model.forward_map(obs, action, z)
+        q = (forward.float() * z).sum(-1).min(0).values
+        loss = losses.actor_loss(q)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_optimizer.step()
+        return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
+
+    @torch.no_grad()
+    def _update_targets(self) -> None:
+        alpha = self.cfg.agent.polyak
+        for online, target in ((self.model.forward_map, self.target_forward),
+                               (self.model.backward_map, self.target_backward)):
+            torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), alpha)
+
+    # -- persistence --------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything needed to continue training exactly (not the data sampler or the loop)."""
+        state = {
+            "model": self.model.state_dict(),
+            "target_forward": self.target_forward.state_dict(),
+            "target_backward": self.target_backward.state_dict(),
+            "fb_optimizer": self.fb_optimizer.state_dict(),
+            "schedulers": [s.state_dict() for s in self.schedulers],
+            "generator": self.generator.get_state(),
+            "step": self.step,
+        }
+        if self.actor_optimizer is not None:
+            state["actor_optimizer"] = self.actor_optimizer.state_dict()
+        if self.in_sample_value is not None:
+            state["in_sample_value"] = self.in_sample_value.state_dict()
+        if self.log_alpha is not None:
+            state["log_alpha"] = self.log_alpha.detach().clone()
+            state["alpha_optimizer"] = self.alpha_optimizer.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.target_forward.load_state_dict(state["target_forward"])
+        self.target_backward.load_state_dict(state["target_backward"])
+        self.fb_optimizer.load_state_dict(state["fb_optimizer"])
+        for scheduler, s in zip(self.schedulers, state["schedulers"]):
+            scheduler.load_state_dict(s)
+        self.generator.set_state(state["generator"])
+        self.step = state["step"]
+        if self.actor_optimizer is not None:
+            self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        if self.in_sample_value is not None:
+            self.in_sample_value.load_state_dict(state["in_sample_value"])
+        if self.log_alpha is not None:
+            with torch.no_grad():
+                self.log_alpha.copy_(state["log_alpha"])
+            self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
+
+    def parameters_vector(self) -> torch.Tensor:
+        """All trainable parameters flattened (for determinism and resume tests)."""
+        modules = [self.model] + ([self.in_sample_value] if self.in_sample_value is not None else [])
+        return torch.cat([p.detach().reshape(-1).cpu() for m in modules for p in m.parameters()])
+
+
+def _frozen_copy(module: nn.Module) -> nn.Module:
+    target = copy.deepcopy(module)
+    for p in target.parameters():
+        p.requires_grad_(False)
+    return target
+
+
+def _optimizer(a, params, lr: float) -> torch.optim.Optimizer:
+    if a.optimizer == "adamw":
+        return torch.optim.AdamW(params, lr=lr, weight_decay=a.weight_decay)
+    return torch.optim.Adam(params, lr=lr)
+
+
+def _scheduler(a, optimizer):
+    if a.lr_scheduler == "none":
+        return None
+    return torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(
+        optimizer, T_0=a.scheduler_period, eta_min=a.scheduler_min_lr
+    )
+
+
+@torch.no_grad()
+def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Mean diagonal / off-diagonal of M, mean ||B||, and the condition number of (1/b) B^T B."""
+    m = measure.mean(0) if measure.dim() == 3 else measure
+    cov = backward.T @ backward / backward.shape[0]
+    eig = torch.linalg.eigvalsh(cov)
+    return {
+        "m_diag": torch.diagonal(m).mean(),
+        "m_off_diag": losses.off_diagonal(m).mean(),
+        "b_norm": backward.norm(dim=-1).mean(),
+        "cov_condition": eig[-1] / eig[0].clamp_min(1e-12),
+    }

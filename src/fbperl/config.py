@@ -1,0 +1,343 @@
+"""Typed configuration: dataclasses whose defaults are the thesis's Table 5.2, presets, overrides.
+
+A full config has three sections, each a dataclass with unique field names so a user can write
+``lr=3e-4`` or ``f_layers=2`` without naming the section (``agent.lr=3e-4`` also works):
+
+- :class:`AgentConfig`  -- the learning problem (losses, optimiser, z sampling), Table 5.2 rows;
+- :class:`NetworkConfig` -- sizes and architecture of F, B, actor and O;
+- :class:`TrainConfig`  -- the loop (steps, evaluation, checkpoints, device, speed switches).
+
+The agent preset (``fb``, ``fbperl-light``, ``fbperl-reg``, ...) fills in its column of Table 5.2,
+then the size preset ``net`` (``thesis`` | ``small`` | ``demo``) scales widths, then a YAML file,
+then ``key=value`` overrides, each later source winning.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from fbperl.errors import ConfigError, UnknownNameError
+
+
+@dataclass
+class AgentConfig:
+    """The maths of one agent. Defaults: Table 5.2, "Ours" column (FB-PERL)."""
+
+    z_dim: int = 50  # latent dimension d; z lives on the sphere of radius sqrt(d)
+    discount: float = 0.98  # gamma
+    lr: float = 1e-4  # F, B (and O) optimiser
+    lr_actor: float = 1e-4
+    batch_size: int = 512
+    polyak: float = 0.01  # alpha: target <- (1 - alpha) target + alpha online
+    mix_ratio: float = 0.5  # P(z = B(s_random)) instead of z ~ N(0, I), per sample
+    ortho_coef: float = 1.0  # orthonormality loss on B
+    policy_noise: float = 0.2  # TD3 target smoothing sigma
+    noise_clip: float = 0.3  # TD3 target smoothing truncation c
+    q_heads: int = 1  # 1 = single Q-learning (FB-PERL), 2 = double Q with min (original FB)
+    optimizer: Literal["adam", "adamw"] = "adamw"
+    weight_decay: float = 0.01  # AdamW's default; ignored by Adam
+    lr_scheduler: Literal["none", "cosine_warm_restarts"] = "cosine_warm_restarts"
+    scheduler_period: int = 100_000  # T_0 of CosineAnnealingWarmRestarts, in updates (our choice: 10 cycles / 1M)
+    scheduler_min_lr: float = 1e-5
+    weight_init: bool = True  # explicit init (orthogonal MLPs, GPT-style transformers)
+    o_network: bool = False  # FB-PERL-regularized: in-sample value network O(s, z)
+    expectile: float = 0.7  # tau of the expectile loss for O ("regularization tau")
+    b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
+    discrete_policy: Literal["argmax", "softmax"] = "argmax"  # discrete actions only
+    softmax_temperature: float = 0.1
+    # conservative FB (VC-FB / MC-FB, Jeen et al.); "none" for every FB-PERL agent
+    conservative: Literal["none", "value", "measure"] = "none"
+    conservative_actions: int = 12  # sampled actions: half policy, half uniform
+    conservative_target_gap: float = 50.0
+    conservative_alpha_init: float = 1.0
+    conservative_alpha_lr: float = 1e-3
+    conservative_alpha_fixed: bool = False  # True: alpha stays at its initial value
+
+
+@dataclass
+class NetworkConfig:
+    """Architecture and sizes. Defaults: the FB-PERL "thesis" size (SPEC section 4)."""
+
+    f_arch: Literal["mlp", "transformer"] = "transformer"
+    b_arch: Literal["mlp", "transformer"] = "transformer"
+    preprocessor_hidden_dim: int = 1024  # P_F / P_pi hidden width
+    preprocessor_feature_dim: int = 512  # each preprocessor's output
+    f_hidden_dim: int = 512  # transformer width (or MLP head hidden width for f_arch=mlp)
+    f_layers: int = 3  # transformer blocks (or hidden layers of each MLP head)
+    f_heads: int = 4
+    f_dropout: float = 0.1
+    f_tokens: Literal[1, 2] = 1  # 1: concat(P(s,a), P(s,z)) as one token (thesis code); 2: two tokens
+    b_hidden_dim: int = 512
+    b_layers: int = 2
+    b_heads: int = 8
+    b_dropout: float = 0.0
+    actor_hidden_dim: int = 1024
+    o_hidden_dim: int = 1024
+    o_layers: int = 2
+
+
+@dataclass
+class TrainConfig:
+    """The training loop, evaluation, checkpoints and speed switches."""
+
+    seed: int = 0
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    steps: int = 1_000_000  # gradient updates
+    log_every: int = 1_000
+    eval_every: int = 100_000
+    eval_episodes: int = 10
+    eval_workers: int = 0  # 0: evaluation envs in-process; >0: subprocess pool
+    z_inference_states: int = 10_000
+    checkpoint_every: int = 100_000
+    keep_checkpoints: int = 2
+    compile: bool = False
+    autocast: Literal["none", "bf16"] = "none"
+    tf32: bool = True
+    cuda_graphs: bool = False
+    data_on_device: bool = True
+    threads: int = 0  # torch intra-op threads on CPU; 0 = number of physical cores
+    deterministic: bool = False
+    stop_on_blowup: bool = False
+    blowup_factor: float = 100.0  # warn when |F.z| > factor / (1 - gamma) or FB loss > factor x running median
+    dataset_subset: int = 0  # train on a deterministic whole-episode subset of this many transitions; 0 = all
+
+
+SECTIONS: dict[str, type] = {"agent": AgentConfig, "arch": NetworkConfig, "train": TrainConfig}
+NET_PRESETS = ("thesis", "small", "demo")
+# Width divisors of the size presets; depth, heads and z_dim stay those of the thesis.
+_NET_WIDTH_DIVISOR = {"thesis": 1, "small": 4, "demo": 8}
+_WIDTH_FIELDS = ("preprocessor_hidden_dim", "preprocessor_feature_dim", "f_hidden_dim",
+                 "b_hidden_dim", "actor_hidden_dim", "o_hidden_dim")
+
+
+@dataclass
+class Config:
+    """A resolved configuration: agent name, size preset and the three sections."""
+
+    agent_name: str = "fbperl-light"
+    net: str = "thesis"
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    arch: NetworkConfig = field(default_factory=NetworkConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Config":
+        """Rebuild a resolved config (as written by :meth:`to_dict`), validating every key."""
+        cfg = cls(agent_name=data.get("agent_name", "fbperl-light"), net=data.get("net", "thesis"))
+        for section, values in data.items():
+            if section in ("agent_name", "net"):
+                continue
+            if section not in SECTIONS:
+                raise UnknownNameError("config section", section, list(SECTIONS) + ["agent_name", "net"])
+            for key, value in (values or {}).items():
+                _set_field(cfg, section, key, value)
+        return cfg
+
+
+def _field_index() -> dict[str, str]:
+    """Field name -> section name; names are unique across sections by construction."""
+    index: dict[str, str] = {}
+    for section, klass in SECTIONS.items():
+        for f in dataclasses.fields(klass):
+            assert f.name not in index, f"config field {f.name} defined twice"
+            index[f.name] = section
+    return index
+
+
+FIELD_SECTION = _field_index()
+
+
+def _field_type(klass: type, name: str):
+    return typing.get_type_hints(klass)[name]
+
+
+def coerce_value(key: str, annotation, value: Any) -> Any:
+    """Convert ``value`` (a YAML value or a command-line string) to ``annotation`` or raise ConfigError."""
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        choices = typing.get_args(annotation)
+        for choice in choices:
+            if value == choice or (isinstance(value, str) and value == str(choice)):
+                return choice
+        raise ConfigError(f"{key}={value!r} is not valid; choose one of: {', '.join(map(str, choices))}")
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+            return None
+        return coerce_value(key, args[0], value)
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "1", "yes", "on"):
+            return True
+        if isinstance(value, str) and value.lower() in ("false", "0", "no", "off"):
+            return False
+        raise ConfigError(f"{key}={value!r} is not a boolean (use true or false)")
+    if annotation is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{key}={value!r} is not an integer")
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, str):
+            try:
+                number = float(value.replace("_", ""))
+            except ValueError:
+                number = None
+            if number is not None and number.is_integer():
+                return int(number)
+        raise ConfigError(f"{key}={value!r} is not an integer")
+    if annotation is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{key}={value!r} is not a number")
+        if isinstance(value, (int, float)):
+            return float(value)
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        raise ConfigError(f"{key}={value!r} is not a number")
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f"{key}={value!r} is not a string")
+    raise ConfigError(f"{key}: unsupported config type {annotation}")  # pragma: no cover
+
+
+def _set_field(cfg: Config, section: str, key: str, value: Any) -> None:
+    klass = SECTIONS[section]
+    names = [f.name for f in dataclasses.fields(klass)]
+    if key not in names:
+        raise UnknownNameError(f"config key in section '{section}'", key, names)
+    setattr(getattr(cfg, section), key, coerce_value(key, _field_type(klass, key), value))
+
+
+def set_key(cfg: Config, key: str, value: Any) -> None:
+    """Set ``key`` (``lr``, ``agent.lr`` or ``train.steps``) from a YAML or command-line value."""
+    if key == "net":
+        apply_net_preset(cfg, value)
+        return
+    if key in ("agent_name",):
+        raise ConfigError("the agent is chosen with --agent, not as a config key")
+    if "." in key:
+        section, name = key.split(".", 1)
+        if section not in SECTIONS:
+            raise UnknownNameError("config section", section, SECTIONS)
+        _set_field(cfg, section, name, value)
+        return
+    if key not in FIELD_SECTION:
+        raise UnknownNameError("config key", key, list(FIELD_SECTION) + ["net"])
+    _set_field(cfg, FIELD_SECTION[key], key, value)
+
+
+def apply_net_preset(cfg: Config, name: str) -> None:
+    """Scale every width of the agent's thesis-size networks by the preset's divisor."""
+    if name not in _NET_WIDTH_DIVISOR:
+        raise UnknownNameError("net size preset", str(name), NET_PRESETS)
+    old, new = _NET_WIDTH_DIVISOR[cfg.net], _NET_WIDTH_DIVISOR[name]
+    for width in _WIDTH_FIELDS:
+        thesis_width = getattr(cfg.arch, width) * old
+        setattr(cfg.arch, width, max(16, thesis_width // new))
+    cfg.net = name
+
+
+def parse_overrides(pairs: list[str]) -> list[tuple[str, str]]:
+    """``["lr=3e-4", "steps=1000"]`` -> ``[("lr", "3e-4"), ("steps", "1000")]``."""
+    out = []
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"override {pair!r} is not of the form key=value")
+        out.append((key.strip(), value.strip()))
+    return out
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {path} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {path} is not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path} must hold a mapping of keys to values")
+    return data
+
+
+def _flatten_yaml(data: dict[str, Any]) -> list[tuple[str, Any]]:
+    items: list[tuple[str, Any]] = []
+    for key, value in data.items():
+        if key in SECTIONS and isinstance(value, dict):
+            items.extend((f"{key}.{k}", v) for k, v in value.items())
+        else:
+            items.append((key, value))
+    # the size preset first, so explicit widths in the same file win over it
+    return sorted(items, key=lambda kv: kv[0] != "net")
+
+
+def resolve_config(
+    agent: str,
+    yaml_file: str | Path | None = None,
+    overrides: list[str] | None = None,
+) -> Config:
+    """Agent preset -> YAML file -> key=value overrides; returns a validated :class:`Config`."""
+    from fbperl.agents.registry import agent_preset
+
+    cfg = agent_preset(agent)
+    if yaml_file is not None:
+        data = load_yaml(yaml_file)
+        data.pop("agent_name", None)
+        for key, value in _flatten_yaml(data):
+            set_key(cfg, key, value)
+    for key, value in _flatten_yaml(dict(parse_overrides(overrides or []))):
+        set_key(cfg, key, value)
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: Config) -> None:
+    """Cross-field checks that no single type annotation can express."""
+    a, n, t = cfg.agent, cfg.arch, cfg.train
+    positive = {"z_dim": a.z_dim, "batch_size": a.batch_size, "steps": t.steps, "log_every": t.log_every,
+                "eval_every": t.eval_every, "checkpoint_every": t.checkpoint_every,
+                "z_inference_states": t.z_inference_states, "scheduler_period": a.scheduler_period}
+    for key, value in positive.items():
+        if value <= 0:
+            raise ConfigError(f"{key}={value} must be positive")
+    if not 0.0 < a.discount < 1.0:
+        raise ConfigError(f"discount={a.discount} must be in (0, 1)")
+    if not 0.0 < a.polyak <= 1.0:
+        raise ConfigError(f"polyak={a.polyak} must be in (0, 1]")
+    if not 0.0 <= a.mix_ratio <= 1.0:
+        raise ConfigError(f"mix_ratio={a.mix_ratio} must be in [0, 1]")
+    if not 0.0 < a.expectile < 1.0:
+        raise ConfigError(f"expectile={a.expectile} must be in (0, 1)")
+    if a.q_heads not in (1, 2):
+        raise ConfigError(f"q_heads={a.q_heads} is not valid; choose one of: 1, 2")
+    if a.b_reg_coef > 0 and not a.o_network:
+        raise ConfigError("b_reg_coef > 0 needs o_network=true (its target uses O(s', z))")
+    if a.b_reg_coef > 0 and t.autocast == "bf16":
+        raise ConfigError("autocast=bf16 cannot be used with the B regulariser (b_reg_coef > 0): "
+                          "its covariance inverse needs fp32")
+    for prefix, width, heads in (("f", n.f_hidden_dim, n.f_heads), ("b", n.b_hidden_dim, n.b_heads)):
+        arch = getattr(n, f"{prefix}_arch")
+        if arch == "transformer" and width % heads:
+            raise ConfigError(f"{prefix}_hidden_dim={width} must be divisible by {prefix}_heads={heads}")
+    if a.conservative != "none" and a.conservative_actions < 2:
+        raise ConfigError("conservative_actions must be at least 2 (policy + uniform samples)")

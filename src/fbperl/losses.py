@@ -1,0 +1,103 @@
+"""Every loss term of SPEC section 3 as a pure function of tensors.
+
+Notation: b transitions (s_i, a_i, s'_i), one z_i each; M_ij = F(s_i, a_i, z_i)^T B(s'_j);
+T_ij = F^-(s'_i, a'_i, z_i)^T B^-(s'_j); gamma the discount.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def off_diagonal(matrix: torch.Tensor) -> torch.Tensor:
+    """The b(b-1) off-diagonal entries of a square (..., b, b) matrix, flattened on the last axis."""
+    b = matrix.shape[-1]
+    mask = ~torch.eye(b, dtype=torch.bool, device=matrix.device)
+    return matrix[..., mask]
+
+
+def fb_measure_loss(
+    measure: torch.Tensor, target_measure: torch.Tensor, discount: torch.Tensor | float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """L = 1/2 mean_{i!=j} (M_ij - gamma_i T_ij)^2 - mean_i M_ii.
+
+    ``measure`` is (heads, b, b) or (b, b) (heads are summed, as in the original double-Q FB);
+    ``target_measure`` (b, b) is already detached; ``discount`` is gamma or gamma * not_done per row (b,).
+    Returns (loss, off_diagonal_term, diagonal_term).
+    """
+    if measure.dim() == 2:
+        measure = measure.unsqueeze(0)
+    if isinstance(discount, torch.Tensor) and discount.dim() == 1:
+        discount = discount.unsqueeze(-1)  # row i carries gamma_i
+    residual = measure - discount * target_measure
+    off_diag = 0.5 * off_diagonal(residual).pow(2).mean(-1).sum()
+    diag = -torch.diagonal(measure, dim1=-2, dim2=-1).mean(-1).sum()
+    return off_diag + diag, off_diag, diag
+
+
+def orthonormality_loss(backward: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """C = B B^T over the batch; L = mean_{i!=j} C_ij^2 - 2 mean_i C_ii (= ||E[B B^T] - I||^2 up to a constant).
+
+    Returns (loss, off_diagonal_term, diagonal_term).
+    """
+    cov = backward @ backward.T
+    off_diag = off_diagonal(cov).pow(2).mean()
+    diag = -2.0 * torch.diagonal(cov).mean()
+    return off_diag + diag, off_diag, diag
+
+
+def actor_loss(q_values: torch.Tensor) -> torch.Tensor:
+    """L_pi = -mean_i Q_i with Q_i = F(s_i, pi(s_i, z_i), z_i)^T z_i (min over heads for double Q)."""
+    return -q_values.mean()
+
+
+def expectile_loss(diff: torch.Tensor, expectile: float) -> torch.Tensor:
+    """L_2^tau(u) = mean |tau - 1[u < 0]| u^2; tau > 0.5 fits an upper expectile of u's distribution."""
+    weight = torch.where(diff < 0, 1.0 - expectile, expectile)
+    return (weight * diff.pow(2)).mean()
+
+
+def in_sample_value_loss(
+    f_dot_z: torch.Tensor, o_dot_z: torch.Tensor, expectile: float
+) -> torch.Tensor:
+    """L_O = L_2^tau(sg(F(s, a, z)^T z) - O(s, z)^T z), a = the dataset action (no OOD action queried)."""
+    return expectile_loss(f_dot_z.detach() - o_dot_z, expectile)
+
+
+def implicit_reward(backward: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """r_hat_i = B_i^T ((1/b) B^T B)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16)."""
+    b32 = backward.float()
+    cov = b32.T @ b32 / b32.shape[0]
+    inv_cov = torch.linalg.inv(cov)
+    return ((b32 @ inv_cov) * z.float()).sum(-1)
+
+
+def b_regulariser_loss(
+    f_dot_z: torch.Tensor,
+    next_backward: torch.Tensor,
+    z: torch.Tensor,
+    next_o_dot_z: torch.Tensor,
+    discount: torch.Tensor | float,
+) -> torch.Tensor:
+    """L_B = mean_i (F(s_i, a_i, z_i)^T z_i - [r_hat(s'_i) + gamma sg(O(s'_i, z_i)^T z_i)])^2.
+
+    The gradient flows into B through r_hat (not detached) and into F; O's term is detached.
+    """
+    target = implicit_reward(next_backward, z) + discount * next_o_dot_z.detach()
+    return (f_dot_z.float() - target).pow(2).mean()
+
+
+def smoothed_target_action(
+    action: torch.Tensor, noise: torch.Tensor, sigma: float, clip: float
+) -> torch.Tensor:
+    """a' = clip(a + clip(sigma eps, -c, c), -1, 1): TD3 target policy smoothing with given eps ~ N(0, I)."""
+    return (action + (sigma * noise).clamp(-clip, clip)).clamp(-1.0, 1.0)
+
+
+def conservative_penalty(values: torch.Tensor, dataset_values: torch.Tensor) -> torch.Tensor:
+    """CQL gap: mean_i [logsumexp_k Q(s_i, a_k) - log K] - mean_i Q(s_i, a_i), over K sampled actions.
+
+    ``values`` is (K, b) for sampled actions, ``dataset_values`` (b,) for the dataset actions.
+    """
+    k = values.shape[0]
+    return (torch.logsumexp(values, dim=0) - torch.log(torch.tensor(float(k)))).mean() - dataset_values.mean()

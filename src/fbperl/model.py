@@ -1,0 +1,222 @@
+"""The inference-time model: F, B, actor, z inference and ``act(obs, z)``; nothing about training.
+
+Usable on its own::
+
+    model = FBModel.load("runs/maze/model")
+    z = model.infer_z_from_goal(goal_obs)
+    action = model.act(obs, z)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from fbperl.config import NetworkConfig
+from fbperl.errors import CheckpointError
+from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
+from fbperl.nets.mlp import project_to_sphere
+
+MODEL_WEIGHTS = "model.safetensors"
+MODEL_JSON = "model.json"
+
+
+@dataclass
+class ModelSpec:
+    """Everything needed to rebuild an FBModel: dimensions and the network config."""
+
+    obs_dim: int
+    action_dim: int  # number of actions when discrete
+    z_dim: int
+    q_heads: int
+    discrete: bool
+    arch: NetworkConfig
+    discrete_policy: str = "argmax"
+    softmax_temperature: float = 0.1
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":
+        data = dict(data)
+        data["arch"] = NetworkConfig(**data["arch"])
+        return cls(**data)
+
+
+def build_forward(spec: ModelSpec) -> nn.Module:
+    a = spec.arch
+    if a.f_arch == "mlp":
+        return ForwardMLP(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                          a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, spec.q_heads)
+    return ForwardTransformer(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                              a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, a.f_heads,
+                              a.f_dropout, tokens=a.f_tokens, heads=spec.q_heads)
+
+
+def build_backward(spec: ModelSpec) -> nn.Module:
+    a = spec.arch
+    if a.b_arch == "mlp":
+        return BackwardMLP(spec.obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers)
+    return BackwardTransformer(spec.obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers, a.b_heads, a.b_dropout)
+
+
+def build_actor(spec: ModelSpec) -> nn.Module | None:
+    if spec.discrete:
+        return None  # the policy is argmax_a F(s, a, z)^T z
+    a = spec.arch
+    return Actor(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                 a.preprocessor_feature_dim, a.actor_hidden_dim)
+
+
+class FBModel(nn.Module):
+    """Forward map F(s, a, z), backward map B(s'), policy pi(s, z)."""
+
+    def __init__(self, spec: ModelSpec):
+        super().__init__()
+        self.spec = spec
+        self.forward_map = build_forward(spec)
+        self.backward_map = build_backward(spec)
+        self.actor = build_actor(spec)
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    # -- representation ---------------------------------------------------------------------
+    def encode_action(self, action: torch.Tensor) -> torch.Tensor:
+        """Discrete actions enter F one-hot; continuous ones as they are."""
+        if self.spec.discrete:
+            return nn.functional.one_hot(action.long(), self.spec.action_dim).float()
+        return action
+
+    def forward_values(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """F(s, a, z): (heads, b, d)."""
+        return self.forward_map(obs, self.encode_action(action), z)
+
+    def q_values(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Q_z(s, a) = min_heads F(s, a, z)^T z: (b,)."""
+        return (self.forward_values(obs, action, z) * z).sum(-1).min(0).values
+
+    def all_action_q_values(self, obs: torch.Tensor, z: torch.Tensor, forward_map: nn.Module | None = None) -> torch.Tensor:
+        """Discrete domains: F(s, a, z)^T z for every action, min over heads: (b, n_actions)."""
+        forward_map = forward_map or self.forward_map
+        b, n = obs.shape[0], self.spec.action_dim
+        actions = torch.eye(n, device=obs.device).repeat(b, 1)
+        f = forward_map(obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
+        return (f * z.repeat_interleave(n, 0)).sum(-1).min(0).values.view(b, n)
+
+    def backward(self, obs: torch.Tensor) -> torch.Tensor:
+        """B(s'): (b, d), on the sphere of radius sqrt(d)."""
+        return self.backward_map(obs)
+
+    # -- acting -----------------------------------------------------------------------------
+    def policy(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """pi(s, z): tanh actor output, or argmax_a Q_z(s, a) in discrete domains."""
+        if self.spec.discrete:
+            return self.all_action_q_values(obs, z).argmax(-1)
+        return self.actor(obs, z)
+
+    @torch.no_grad()
+    def act(self, obs, z):
+        """Greedy action for ``obs`` (one state or a batch) and ``z``; numpy in -> numpy out."""
+        as_numpy = isinstance(obs, np.ndarray)
+        obs_t = _as_tensor(obs, self.device)
+        z_t = _as_tensor(z, self.device)
+        single = obs_t.dim() == 1
+        if single:
+            obs_t = obs_t.unsqueeze(0)
+        if z_t.dim() == 1:
+            z_t = z_t.expand(obs_t.shape[0], -1)
+        was_training = self.training
+        self.eval()
+        action = self.policy(obs_t, z_t)
+        self.train(was_training)
+        if single:
+            action = action[0]
+        return action.cpu().numpy() if as_numpy else action
+
+    # -- z inference ------------------------------------------------------------------------
+    @torch.no_grad()
+    def infer_z_from_rewards(self, obs, rewards, chunk: int = 4096) -> torch.Tensor:
+        """z_R = sqrt(d) normalise(sum_k r(s_k) B(s_k)) over labelled states s_k."""
+        obs_t = _as_tensor(obs, self.device)
+        rewards_t = _as_tensor(rewards, self.device).reshape(-1)
+        total = torch.zeros(self.spec.z_dim, device=self.device)
+        for start in range(0, obs_t.shape[0], chunk):
+            b = self._eval_backward(obs_t[start:start + chunk])
+            total += (rewards_t[start:start + chunk, None] * b).sum(0)
+        if not torch.isfinite(total).all() or total.norm() == 0:
+            return torch.zeros_like(total)  # all-zero rewards: every z is equally good
+        return project_to_sphere(total)
+
+    @torch.no_grad()
+    def infer_z_from_goal(self, goal_obs) -> torch.Tensor:
+        """z_g = sqrt(d) normalise(B(s_g)); one goal (obs_dim,) or a batch (n, obs_dim)."""
+        goal = _as_tensor(goal_obs, self.device)
+        single = goal.dim() == 1
+        z = self._eval_backward(goal.unsqueeze(0) if single else goal)
+        return z[0] if single else z
+
+    def _eval_backward(self, obs: torch.Tensor) -> torch.Tensor:
+        was_training = self.backward_map.training
+        self.backward_map.eval()
+        out = self.backward_map(obs)
+        self.backward_map.train(was_training)
+        return out
+
+    # -- persistence ------------------------------------------------------------------------
+    def save(self, directory: str | Path) -> None:
+        """Write ``model.safetensors`` + ``model.json`` atomically into ``directory``."""
+        from safetensors.torch import save as save_tensors
+
+        from fbperl.rundir import atomic_write_bytes, atomic_write_json
+
+        directory = Path(directory)
+        state = {k: v.detach().cpu().contiguous() for k, v in self.state_dict().items()}
+        atomic_write_bytes(directory / MODEL_WEIGHTS, save_tensors(state))
+        atomic_write_json(directory / MODEL_JSON, {"format": 1, "spec": self.spec.to_dict()})
+
+    @classmethod
+    def load(cls, directory: str | Path, device: str | torch.device = "cpu") -> "FBModel":
+        from safetensors.torch import load_file
+
+        directory = Path(directory)
+        if not (directory / MODEL_JSON).is_file() or not (directory / MODEL_WEIGHTS).is_file():
+            raise CheckpointError(f"{directory} holds no saved model ({MODEL_JSON} + {MODEL_WEIGHTS})")
+        try:
+            spec = ModelSpec.from_dict(json.loads((directory / MODEL_JSON).read_text())["spec"])
+            model = cls(spec)
+            model.load_state_dict(load_file(directory / MODEL_WEIGHTS))
+        except (KeyError, TypeError, ValueError, RuntimeError, json.JSONDecodeError) as exc:
+            raise CheckpointError(f"cannot load the model in {directory}: {str(exc).splitlines()[0]}") from None
+        return model.to(device).eval()
+
+
+def sample_gaussian_z(n: int, z_dim: int, generator: torch.Generator, device: torch.device) -> torch.Tensor:
+    """z ~ N(0, I_d), projected to the sphere of radius sqrt(d)."""
+    return project_to_sphere(torch.randn(n, z_dim, generator=generator, device=device))
+
+
+def mix_z(gaussian_z: torch.Tensor, backward_z: torch.Tensor, mix_ratio: float, generator: torch.Generator) -> torch.Tensor:
+    """Per sample, with probability ``mix_ratio`` use B(s_random) instead of the Gaussian z."""
+    use_backward = torch.rand(gaussian_z.shape[0], 1, generator=generator, device=gaussian_z.device) < mix_ratio
+    return torch.where(use_backward, backward_z, gaussian_z)
+
+
+def _as_tensor(x, device: torch.device) -> torch.Tensor:
+    if isinstance(x, torch.Tensor):
+        return x.to(device)
+    return torch.as_tensor(np.asarray(x), dtype=torch.float32, device=device)
+
+
+def z_dim_radius(z_dim: int) -> float:
+    return math.sqrt(z_dim)

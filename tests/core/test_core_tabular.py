@@ -1,0 +1,90 @@
+"""FB agents recover the closed-form successor measure of a tabular MDP and act near-optimally.
+
+MDP: 20 states, 4 actions, one-hot observations, gamma = 0.9, full-coverage data
+((s, a) uniform, s' ~ P). For each agent we train once, then for 5 random sparse rewards:
+
+(a) relative error ||F^T B rho - M^{pi_z}||_F / ||M^{pi_z}||_F of the measure of the agent's own
+    greedy policy pi_z (M^pi = P (I - gamma P_pi)^{-1}, exact);
+(b) normalised value (V^{pi_z} - V^uniform) / (V* - V^uniform) by exact policy evaluation,
+    V* from value iteration.
+
+Tolerances (justification): with 2000 updates of small networks the measure is still noisy,
+about 0.2-0.3 relative error in our runs; 0.45 leaves room for seed noise while a wrong loss or
+target (e.g. an elementwise min over double-Q heads, which this test caught) gives > 0.8.
+A uniform policy scores 0 and the optimum 1 on (b); 0.85 on average means FB's zero-shot policy
+closes most of the gap, which is what the theory promises when M is learned well.
+FB-PERL-regularized replaces max_a by an expectile (tau = 0.7) over dataset actions, i.e. a softer
+in-sample improvement, so its measure is of a policy between uniform and greedy: it gets looser
+bounds (stated below), measured on the same MDP.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from fbperl.agents import config_for, make_agent
+from fbperl.config import set_key
+from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z
+
+SETTINGS = {"discount": 0.9, "batch_size": 128, "lr": 1e-3, "polyak": 0.05, "f_dropout": 0.0,
+            "scheduler_period": 100_000, "preprocessor_hidden_dim": 64, "preprocessor_feature_dim": 32,
+            "f_hidden_dim": 64, "b_hidden_dim": 64, "o_hidden_dim": 64, "f_heads": 2, "b_heads": 2}
+STEPS = 2000
+# agent -> (max measure relative error, min mean normalised value, min single normalised value)
+TOLERANCES = {"fb": (0.45, 0.85, 0.7), "fbperl-light": (0.45, 0.85, 0.7), "fbperl-reg": (0.7, 0.75, 0.5)}
+
+
+def train_tabular(agent_name: str, mdp: TabularMDP, steps: int = STEPS, seed: int = 0):
+    cfg = config_for(agent_name, "demo")
+    for key, value in {**SETTINGS, "seed": seed}.items():
+        set_key(cfg, key, value)
+    agent = make_agent(cfg, mdp.n_states, mdp.n_actions, discrete=True)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        agent.update(mdp.sample_batch(cfg.agent.batch_size, rng))
+    return agent
+
+
+def random_rewards(n: int, n_states: int, seed: int = 1) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [rng.random(n_states) * (rng.random(n_states) < 0.3) for _ in range(n)]
+
+
+@pytest.fixture(scope="module")
+def mdp() -> TabularMDP:
+    return TabularMDP.random(seed=0)
+
+
+@pytest.mark.parametrize("agent_name", list(TOLERANCES))
+def test_fb_recovers_successor_measure_and_acts_near_optimally(agent_name, mdp):
+    torch.set_num_threads(2)
+    agent = train_tabular(agent_name, mdp)
+    max_err, min_mean_value, min_value = TOLERANCES[agent_name]
+    errors, values = [], []
+    for reward in random_rewards(5, mdp.n_states):
+        z = reward_z(agent, mdp, reward)
+        policy = greedy_policy(agent, mdp, z)
+        true = mdp.successor_measure(policy)
+        errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
+        values.append(normalised_value(mdp, policy, reward))
+    print(agent_name, "relative errors", np.round(errors, 3), "normalised values", np.round(values, 3))
+    assert max(errors) < max_err, errors
+    assert np.mean(values) >= min_mean_value, values
+    assert min(values) >= min_value, values
+
+
+def test_closed_form_successor_measure_satisfies_bellman(mdp):
+    """The oracle itself: M = P + gamma P P_pi M-recursion, total mass 1/(1-gamma)."""
+    policy = np.zeros(mdp.n_states, dtype=int)
+    m = mdp.successor_measure(policy)
+    p_pi = mdp.state_transition(policy)
+    recursion = mdp.transitions + mdp.gamma * np.einsum("xay,yz->xaz", mdp.transitions, p_pi @ np.linalg.inv(np.eye(mdp.n_states) - mdp.gamma * p_pi))
+    np.testing.assert_allclose(m, recursion, atol=1e-10)
+    np.testing.assert_allclose(m.sum(-1), 1 / (1 - mdp.gamma), atol=1e-9)
+    reward = random_rewards(1, mdp.n_states)[0]
+    q_star = mdp.optimal_q(reward)
+    greedy = q_star.argmax(1)
+    np.testing.assert_allclose(mdp.q_values(greedy, reward), q_star, atol=1e-8)
+    assert normalised_value(mdp, greedy, reward) == pytest.approx(1.0)
