@@ -16,6 +16,13 @@ def off_diagonal(matrix: torch.Tensor) -> torch.Tensor:
     return matrix[..., mask]
 
 
+def off_diagonal_mean(matrix: torch.Tensor) -> torch.Tensor:
+    """mean_{i!=j} X_ij over the last two axes, without gathering (sum minus trace)."""
+    b = matrix.shape[-1]
+    total = matrix.sum((-2, -1)) - torch.diagonal(matrix, dim1=-2, dim2=-1).sum(-1)
+    return total / (b * (b - 1))
+
+
 def fb_measure_loss(
     measure: torch.Tensor, target_measure: torch.Tensor, discount: torch.Tensor | float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -30,7 +37,7 @@ def fb_measure_loss(
     if isinstance(discount, torch.Tensor) and discount.dim() == 1:
         discount = discount.unsqueeze(-1)  # row i carries gamma_i
     residual = measure - discount * target_measure
-    off_diag = 0.5 * off_diagonal(residual).pow(2).mean(-1).sum()
+    off_diag = 0.5 * off_diagonal_mean(residual.pow(2)).sum()
     diag = -torch.diagonal(measure, dim1=-2, dim2=-1).mean(-1).sum()
     return off_diag + diag, off_diag, diag
 
@@ -41,7 +48,7 @@ def orthonormality_loss(backward: torch.Tensor) -> tuple[torch.Tensor, torch.Ten
     Returns (loss, off_diagonal_term, diagonal_term).
     """
     cov = backward @ backward.T
-    off_diag = off_diagonal(cov).pow(2).mean()
+    off_diag = off_diagonal_mean(cov.pow(2))
     diag = -2.0 * torch.diagonal(cov).mean()
     return off_diag + diag, off_diag, diag
 

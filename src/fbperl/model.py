@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -145,10 +144,12 @@ class FBModel(nn.Module):
         return action.cpu().numpy() if as_numpy else action
 
     # -- z inference ------------------------------------------------------------------------
+    goal_z_depends_on_state = False  # HILP's goal z = phi(g) - phi(s) does; FB's B(g) does not
+
     @torch.no_grad()
-    def infer_z_from_rewards(self, obs, rewards, chunk: int = 4096) -> torch.Tensor:
-        """z_R = sqrt(d) normalise(sum_k r(s_k) B(s_k)) over labelled states s_k."""
-        obs_t = _as_tensor(obs, self.device)
+    def infer_z_from_rewards(self, next_obs, rewards, obs=None, chunk: int = 4096) -> torch.Tensor:
+        """z_R = sqrt(d) normalise(sum_k r(s_k) B(s_k)) over labelled next states s_k (``obs`` unused by FB)."""
+        obs_t = _as_tensor(next_obs, self.device)
         rewards_t = _as_tensor(rewards, self.device).reshape(-1)
         total = torch.zeros(self.spec.z_dim, device=self.device)
         for start in range(0, obs_t.shape[0], chunk):
@@ -159,8 +160,8 @@ class FBModel(nn.Module):
         return project_to_sphere(total)
 
     @torch.no_grad()
-    def infer_z_from_goal(self, goal_obs) -> torch.Tensor:
-        """z_g = sqrt(d) normalise(B(s_g)); one goal (obs_dim,) or a batch (n, obs_dim)."""
+    def infer_z_from_goal(self, goal_obs, obs=None) -> torch.Tensor:
+        """z_g = sqrt(d) normalise(B(s_g)); one goal (obs_dim,) or a batch (n, obs_dim); ``obs`` unused by FB."""
         goal = _as_tensor(goal_obs, self.device)
         single = goal.dim() == 1
         z = self._eval_backward(goal.unsqueeze(0) if single else goal)
@@ -216,7 +217,3 @@ def _as_tensor(x, device: torch.device) -> torch.Tensor:
     if isinstance(x, torch.Tensor):
         return x.to(device)
     return torch.as_tensor(np.asarray(x), dtype=torch.float32, device=device)
-
-
-def z_dim_radius(z_dim: int) -> float:
-    return math.sqrt(z_dim)

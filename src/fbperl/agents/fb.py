@@ -19,6 +19,7 @@ import torch
 from torch import nn
 
 from fbperl import losses
+from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.model import FBModel, ModelSpec, mix_z, sample_gaussian_z
@@ -42,19 +43,27 @@ class FBAgent:
         self.in_sample_value = (
             OutOfSampleValue(obs_dim, a.z_dim, cfg.arch.o_hidden_dim, cfg.arch.o_layers) if a.o_network else None
         )
+        # in-sample scalar value regularisers of thesis 6.5 (fbperl+iql/sql/eql); None for every other agent
+        self.value_regulariser = build_value_regulariser(cfg, obs_dim)
         if a.weight_init:
             init_weights(self.model)
             if self.in_sample_value is not None:
                 init_weights(self.in_sample_value)
+            if self.value_regulariser is not None:
+                init_weights(self.value_regulariser)
         self.model.to(self.device)
         if self.in_sample_value is not None:
             self.in_sample_value.to(self.device)
+        if self.value_regulariser is not None:
+            self.value_regulariser.to(self.device)
         self.target_forward = _frozen_copy(self.model.forward_map)
         self.target_backward = _frozen_copy(self.model.backward_map)
 
         fb_params = list(self.model.forward_map.parameters()) + list(self.model.backward_map.parameters())
         if self.in_sample_value is not None:
             fb_params += list(self.in_sample_value.parameters())  # O is part of the FB module (thesis 5.2.3)
+        if self.value_regulariser is not None:
+            fb_params += list(self.value_regulariser.parameters())
         self.fb_optimizer = _optimizer(a, fb_params, a.lr)
         self.actor_optimizer = _optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
         self.schedulers = [_scheduler(a, opt) for opt in (self.fb_optimizer, self.actor_optimizer) if opt]
@@ -156,6 +165,8 @@ class FBAgent:
             total = total + self._in_sample_terms(batch, z, f_dot_z, backward, discount, metrics)
         if a.conservative != "none":
             total = total + self._conservative_term(batch, z, forward, backward, metrics)
+        if self.value_regulariser is not None:
+            total = total + self.value_regulariser.loss(batch, z, f_dot_z, backward.float(), discount, metrics)
         self.fb_optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.fb_optimizer.step()
@@ -218,6 +229,8 @@ class FBAgent:
             state["actor_optimizer"] = self.actor_optimizer.state_dict()
         if self.in_sample_value is not None:
             state["in_sample_value"] = self.in_sample_value.state_dict()
+        if self.value_regulariser is not None:
+            state["value_regulariser"] = self.value_regulariser.state_dict()
         if self.log_alpha is not None:
             state["log_alpha"] = self.log_alpha.detach().clone()
             state["alpha_optimizer"] = self.alpha_optimizer.state_dict()
@@ -236,6 +249,8 @@ class FBAgent:
             self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         if self.in_sample_value is not None:
             self.in_sample_value.load_state_dict(state["in_sample_value"])
+        if self.value_regulariser is not None:
+            self.value_regulariser.load_state_dict(state["value_regulariser"])
         if self.log_alpha is not None:
             with torch.no_grad():
                 self.log_alpha.copy_(state["log_alpha"])
@@ -243,7 +258,7 @@ class FBAgent:
 
     def parameters_vector(self) -> torch.Tensor:
         """All trainable parameters flattened (for determinism and resume tests)."""
-        modules = [self.model] + ([self.in_sample_value] if self.in_sample_value is not None else [])
+        modules = [self.model] + [m for m in (self.in_sample_value, self.value_regulariser) if m is not None]
         return torch.cat([p.detach().reshape(-1).cpu() for m in modules for p in m.parameters()])
 
 
@@ -276,7 +291,7 @@ def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor) -> dict[
     eig = torch.linalg.eigvalsh(cov)
     return {
         "m_diag": torch.diagonal(m).mean(),
-        "m_off_diag": losses.off_diagonal(m).mean(),
+        "m_off_diag": losses.off_diagonal_mean(m),
         "b_norm": backward.norm(dim=-1).mean(),
         "cov_condition": eig[-1] / eig[0].clamp_min(1e-12),
     }

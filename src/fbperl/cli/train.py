@@ -1,7 +1,79 @@
-"""`fbperl train`."""
+"""`fbperl train` and `fbperl eval`."""
 
-from fbperl.cli._pending import add_pending
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_DIVERGED = 3
 
 
 def register(subparsers) -> None:
-    add_pending(subparsers, "train", "train an agent", 5)
+    p = subparsers.add_parser("train", help="train an agent on an offline dataset (or --resume a run)",
+                              description="Train an agent. Config: agent preset -> --config YAML -> key=value.")
+    p.add_argument("--agent", help="agent name (see `fbperl agents`)")
+    p.add_argument("--data", help="dataset folder (fbperl data collect / import-exorl)")
+    p.add_argument("--out", help="run folder to create")
+    p.add_argument("--config", help="YAML file of config keys")
+    p.add_argument("--resume", metavar="RUN", help="continue this run from its latest checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--wandb", metavar="PROJECT", nargs="?", const="fbperl", help="also log to Weights & Biases")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides, e.g. steps=1000 net=small")
+    p.set_defaults(func=run_train)
+
+    e = subparsers.add_parser("eval", help="zero-shot evaluation of a trained run")
+    e.add_argument("run", help="run folder")
+    e.add_argument("--tasks", nargs="+", help="tasks (reward-based) or goal:NAME (maze goals); default: all")
+    e.add_argument("--episodes", type=int, default=10)
+    e.add_argument("--checkpoint", default=None, help="STEP, 'best' or 'final' (default: final model)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", help="CSV to write (default RUN/evaluations/<checkpoint>_seed<seed>.csv)")
+    e.add_argument("--video", action="store_true", help="also write an MP4 per task (needs a GL backend + fbperl[video])")
+    e.set_defaults(func=run_eval)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from fbperl.config import resolve_config
+    from fbperl.errors import ConfigError, DivergenceError
+    from fbperl.train import resume, train
+
+    try:
+        if args.resume:
+            if args.agent or args.data or args.out or args.config or args.overrides:
+                raise ConfigError("--resume RUN takes no other arguments: the run folder holds its config")
+            result = resume(args.resume, progress=not args.no_progress, wandb_project=args.wandb)
+        else:
+            missing = [flag for flag, value in (("--agent", args.agent), ("--data", args.data), ("--out", args.out))
+                       if not value]
+            if missing:
+                raise ConfigError(f"train needs {', '.join(missing)} (or --resume RUN)")
+            if not Path(args.data).exists():
+                raise ConfigError(f"dataset {args.data} does not exist")
+            cfg = resolve_config(args.agent, args.config, args.overrides)
+            result = train(cfg, args.data, args.out, overwrite=args.overwrite, progress=not args.no_progress,
+                           wandb_project=args.wandb)
+    except DivergenceError as exc:
+        print(f"fbperl: diverged: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
+    _print_scores(f"finished {result.steps_done} updates in {result.out_dir}", result.final_scores)
+    return 0
+
+
+def _print_scores(header: str, scores: dict[str, float]) -> None:
+    print(header)
+    if scores:
+        width = max(len(t) for t in scores)
+        for task, score in scores.items():
+            print(f"  {task:<{width}}  {score:8.1f}")
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from fbperl.evaluation_run import evaluate_run
+
+    path, scores = evaluate_run(Path(args.run), tasks=args.tasks, episodes=args.episodes,
+                                checkpoint=args.checkpoint, seed=args.seed,
+                                out=Path(args.out) if args.out else None, video=args.video)
+    _print_scores(f"wrote {path}", scores)
+    return 0

@@ -1,0 +1,148 @@
+"""Zero-shot evaluation: infer z for a task or goal, then roll the policy out, all episodes batched.
+
+All ``episodes`` of a task run at once in a :class:`~fbperl.envs.VectorEnv` and every step is one
+batched forward pass of the policy. A task's z is inferred from a fixed, seeded set of labelled
+dataset states (SPEC section 7), so the same checkpoint and seed always give the same returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from fbperl.data import Dataset
+from fbperl.envs import VectorEnv, list_tasks
+
+GOAL_EVAL_TASK = "reach_top_left"  # any maze task: goal episodes score by distance, not by its reward
+
+
+@dataclass
+class EpisodeResult:
+    task: str
+    kind: str  # "reward" or "goal"
+    episode: int
+    ret: float
+    success: float | None = None  # goal episodes: 1 if the final state is within the goal radius
+
+
+@dataclass
+class Rollout:
+    """Per-episode returns plus the (episodes, T + 1, obs_dim) trajectories when recorded."""
+
+    results: list[EpisodeResult]
+    trajectories: np.ndarray | None = None
+    rewards: np.ndarray | None = None  # (episodes, T)
+    extra: dict = field(default_factory=dict)
+
+
+def labelled_indices(dataset: Dataset, n_states: int, seed: int) -> np.ndarray:
+    """The fixed set of dataset rows used for reward inference (same for every task and step)."""
+    rng = np.random.default_rng(seed + 10_007)
+    n = len(dataset)
+    if n_states >= n:
+        return np.arange(n)
+    return np.sort(rng.choice(n, size=n_states, replace=False))
+
+
+def reward_task_z(model, dataset: Dataset, task: str, rows: np.ndarray) -> torch.Tensor:
+    """z_R from the labelled rows: the reward of transition i is r(s'_i), paired with B(s'_i)."""
+    next_obs = dataset.gather("next_observation", rows)
+    obs = dataset.gather("observation", rows)
+    rewards = np.asarray(dataset.reward(task)[rows], dtype=np.float32)
+    return model.infer_z_from_rewards(next_obs, rewards, obs=obs)
+
+
+@torch.no_grad()
+def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch.Tensor | None = None,
+            goal_obs: np.ndarray | None = None, workers: int = 0, record: bool = False,
+            max_steps: int | None = None) -> Rollout:
+    """Run ``episodes`` episodes in parallel with z fixed (reward task) or inferred from a goal."""
+    kind = "goal" if goal_obs is not None else "reward"
+    env_task = GOAL_EVAL_TASK if kind == "goal" and domain == "point_mass_maze" else task
+    device = model.device
+    with VectorEnv(domain, env_task, num_envs=episodes, seed=seed, num_workers=workers) as envs:
+        obs = envs.reset()
+        horizon = max_steps or _episode_length(domain)
+        z_batch = None if z is None else z.to(device).expand(episodes, -1)
+        state_dependent = kind == "goal" and getattr(model, "goal_z_depends_on_state", False)
+        if kind == "goal":
+            goal_t = torch.as_tensor(np.asarray(goal_obs, np.float32), device=device).expand(episodes, -1)
+            if not state_dependent:
+                z_batch = model.infer_z_from_goal(goal_t)
+        returns = np.zeros(episodes)
+        trajectory = [obs.copy()] if record else None
+        step_rewards = []
+        for _ in range(horizon):
+            obs_t = torch.as_tensor(obs, device=device)
+            z_step = model.infer_z_from_goal(goal_t, obs=obs_t) if state_dependent else z_batch
+            action = model.act(obs_t, z_step).cpu().numpy()
+            obs, reward, done = envs.step(action)
+            if kind == "goal":
+                reward = _goal_reward(obs, goal_obs)
+            returns += reward
+            step_rewards.append(np.asarray(reward, dtype=np.float32))
+            if record:
+                trajectory.append(obs.copy())
+            if np.all(done):
+                break
+    success = None
+    if kind == "goal":
+        from fbperl.envs.maze import goal_success
+
+        success = [float(goal_success(o, goal_obs[:2])) for o in obs]
+    results = [EpisodeResult(task, kind, i, float(returns[i]), None if success is None else success[i])
+               for i in range(episodes)]
+    traj = np.stack(trajectory, 1) if record else None
+    return Rollout(results, traj, np.stack(step_rewards, 1) if record else None)
+
+
+def _episode_length(domain: str) -> int:
+    from fbperl.envs import domain_spec
+
+    return domain_spec(domain).episode_length
+
+
+def _goal_reward(obs: np.ndarray, goal_obs: np.ndarray) -> np.ndarray:
+    """Goal-reaching reward: the maze's ``near`` term at the goal (1 within the radius, 0.1 at twice it)."""
+    from dm_control.utils.rewards import tolerance
+
+    from fbperl.envs.maze import TARGET_RADIUS, goal_distance
+
+    distance = np.asarray(goal_distance(obs, goal_obs[:2]))
+    return tolerance(distance, bounds=(0, TARGET_RADIUS), margin=TARGET_RADIUS)
+
+
+def evaluate(model, dataset: Dataset, domain: str, *, tasks: list[str] | None = None, episodes: int = 10,
+             seed: int = 0, z_states: int = 10_000, goals: bool | None = None, workers: int = 0,
+             record: bool = False) -> dict[str, Rollout]:
+    """Zero-shot evaluation on reward tasks (z from labelled states) and, on the maze, on goals."""
+    tasks = list(tasks) if tasks is not None else list_tasks(domain)
+    rows = labelled_indices(dataset, z_states, seed)
+    out: dict[str, Rollout] = {}
+    for i, task in enumerate(tasks):
+        if task.startswith("goal:"):
+            continue
+        z = reward_task_z(model, dataset, task, rows)
+        out[task] = rollout(model, domain, task, episodes, seed=seed * 1000 + i, z=z, workers=workers, record=record)
+    if goals is None:
+        goals = domain == "point_mass_maze" and tasks == list_tasks(domain)
+    goal_names = [t[5:] for t in tasks if t.startswith("goal:")]
+    if goals or goal_names:
+        from fbperl.envs.maze import GOALS, goal_observation
+
+        for j, name in enumerate(goal_names or list(GOALS)):
+            if name not in GOALS:
+                from fbperl.errors import UnknownNameError
+
+                raise UnknownNameError("maze goal", name, GOALS)
+            goal = goal_observation(GOALS[name])
+            out[f"goal:{name}"] = rollout(model, domain, f"goal:{name}", max(1, episodes // 2),
+                                          seed=seed * 1000 + 500 + j, goal_obs=goal, workers=workers, record=record)
+    return out
+
+
+def summarise(rollouts: dict[str, Rollout]) -> dict[str, float]:
+    """Task -> mean return over its episodes."""
+    return {task: float(np.mean([r.ret for r in ro.results])) for task, ro in rollouts.items()}

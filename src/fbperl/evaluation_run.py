@@ -1,0 +1,93 @@
+"""Evaluate a saved run (any checkpoint) on any task or goal: what `fbperl eval` calls."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import torch
+
+from fbperl.errors import CheckpointError, FbperlError
+from fbperl.rundir import EVAL_COLUMNS, MODEL_DIR
+
+log = logging.getLogger("fbperl.eval")
+
+
+def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "cpu"):
+    """The run's inference model: final (``model/``), ``best``, or the checkpoint of a step."""
+    from fbperl.agents import make_agent
+    from fbperl.train import checkpoint as ckpt
+    from fbperl.train.rundirs import read_run
+
+    info, cfg = read_run(run_dir)
+    if checkpoint in (None, "final"):
+        if (run_dir / MODEL_DIR).is_dir():
+            return _load_saved(run_dir / MODEL_DIR, cfg, device), info, cfg
+        checkpoint = None  # unfinished run: its latest checkpoint
+    if checkpoint == "best":
+        path = run_dir / ckpt.CHECKPOINT_DIR / ckpt.BEST
+        if not path.is_file():
+            raise CheckpointError(f"{run_dir}: no best checkpoint (no evaluation has run yet)")
+    else:
+        try:
+            step = None if checkpoint is None else int(checkpoint)
+        except ValueError:
+            raise FbperlError(f"--checkpoint {checkpoint!r}: use a step number, 'best' or 'final'") from None
+        path = ckpt.find_checkpoint(run_dir, step)
+    from fbperl.envs import domain_spec
+
+    spec = domain_spec(info["domain"])
+    agent = make_agent(cfg, spec.obs_dim, spec.action_dim, device=device)
+    agent.load_state_dict(ckpt.load_checkpoint(path)["agent"])
+    return agent.model.eval(), info, cfg
+
+
+def _load_saved(directory: Path, cfg, device: str):
+    from fbperl.agents.registry import AGENTS
+
+    if AGENTS.get(cfg.agent_name).agent_class == "hilp":
+        from fbperl.agents.hilp import HILPModel
+
+        return HILPModel.load(directory, device=device)
+    from fbperl.model import FBModel
+
+    return FBModel.load(directory, device=device)
+
+
+def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=None, seed: int = 0,
+                 out: Path | None = None, video: bool = False):
+    """Evaluate and write a CSV (step, task, kind, episode, return, success); returns (path, scores)."""
+    from fbperl.data import Dataset
+    from fbperl.envs import list_tasks
+    from fbperl.evaluate import evaluate, summarise
+    from fbperl.rundir import atomic_write_bytes
+
+    if episodes <= 0:
+        raise FbperlError(f"--episodes {episodes}: must be positive")
+    model, info, cfg = load_run_model(Path(run_dir), checkpoint)
+    domain = info["domain"]
+    valid = list_tasks(domain)
+    for task in tasks or []:
+        if not task.startswith("goal:") and task not in valid:
+            from fbperl.errors import UnknownNameError
+
+            raise UnknownNameError(f"task of {domain}", task, valid)
+    dataset = Dataset.open(info["dataset_path"])
+    with torch.no_grad():
+        rollouts = evaluate(model, dataset, domain, tasks=tasks, episodes=episodes, seed=seed,
+                            z_states=cfg.train.z_inference_states)
+    label = checkpoint or "final"
+    out = out or Path(run_dir) / "evaluations" / f"{label}_seed{seed}.csv"
+    lines = [",".join(EVAL_COLUMNS)]
+    step = info.get("steps_done", 0)
+    for task, ro in rollouts.items():
+        for r in ro.results:
+            lines.append(",".join(str(v) for v in (step, task, r.kind, r.episode, r.ret,
+                                                    "" if r.success is None else r.success)))
+    atomic_write_bytes(out, ("\n".join(lines) + "\n").encode())
+    if video:
+        from fbperl.video import write_task_videos
+
+        write_task_videos(model, dataset, domain, list(rollouts), out.parent / f"{label}_videos", seed,
+                          cfg.train.z_inference_states)
+    return out, summarise(rollouts)

@@ -1,0 +1,55 @@
+"""Divergence guard: NaN/Inf stops training; blow-up without NaN warns (and stops if asked).
+
+Offline FB on narrow data can inflate without ever producing NaN (FB loss from about -10 to 1e8
+and F.z to 6e4 within a few thousand updates, SPEC section 9), so we also watch scales:
+|F.z| against factor / (1 - gamma) (rewards are in [0, 1], so |Q| <= 1 / (1 - gamma) when sane),
+and the FB loss against factor x its running median magnitude.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class GuardVerdict:
+    nan: str | None = None  # message when a metric is NaN/Inf
+    blowup: str | None = None  # message when a scale is implausible
+
+
+class DivergenceGuard:
+    def __init__(self, discount: float, factor: float, window: int = 50, warmup: int = 5):
+        self.q_limit = factor / (1.0 - discount)
+        self.factor = factor
+        self.history: deque[float] = deque(maxlen=window)
+        self.warmup = warmup
+
+    def check(self, metrics: dict[str, float]) -> GuardVerdict:
+        verdict = GuardVerdict()
+        bad = [k for k, v in metrics.items() if not math.isfinite(v)]
+        if bad:
+            verdict.nan = f"non-finite {', '.join(sorted(bad))}"
+            return verdict
+        fz = metrics.get("fz_abs_max")
+        if fz is not None and fz > self.q_limit:
+            verdict.blowup = f"|F.z| = {fz:.3g} > {self.q_limit:.3g} (blowup_factor / (1 - discount))"
+        loss = metrics.get("fb_loss")
+        if loss is not None:
+            if len(self.history) >= self.warmup:
+                scale = max(float(np.median(np.abs(self.history))), 1.0)
+                if abs(loss) > self.factor * scale and verdict.blowup is None:
+                    verdict.blowup = f"FB loss = {loss:.3g} > {self.factor:g} x its running median magnitude {scale:.3g}"
+            if verdict.blowup is None:
+                self.history.append(loss)
+        return verdict
+
+    def state_dict(self) -> dict:
+        return {"history": list(self.history)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.history.clear()
+        self.history.extend(state["history"])

@@ -1,0 +1,62 @@
+"""Device, threads and precision settings, and which tasks a run evaluates."""
+
+from __future__ import annotations
+
+import logging
+
+import torch
+
+from fbperl.config import TrainConfig
+from fbperl.errors import ConfigError, DatasetError
+
+log = logging.getLogger("fbperl.train")
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device=cuda but no CUDA device is available (this torch build: "
+                          f"{torch.__version__}); use device=cpu or device=auto")
+    return torch.device(name)
+
+
+def physical_cores() -> int:
+    import psutil
+
+    return psutil.cpu_count(logical=False) or psutil.cpu_count() or 1
+
+
+def auto_threads(net: str) -> int:
+    """Physical cores for real sizes; 1 for the ``demo`` size, whose GEMMs are too small to split.
+
+    Splitting tiny GEMMs costs more in OpenMP synchronisation than it saves, and on a busy
+    machine spinning threads make it many times slower (measured: 50 ms vs > 1 s per update).
+    """
+    return 1 if net == "demo" else physical_cores()
+
+
+def configure_torch(t: TrainConfig, device: torch.device, net: str = "thesis") -> None:
+    """Intra-op threads (``threads=0``: :func:`auto_threads`); TF32 on CUDA; determinism."""
+    if device.type == "cpu":
+        torch.set_num_threads(t.threads or auto_threads(net))
+    if device.type == "cuda":
+        torch.backends.cuda.matmul.allow_tf32 = t.tf32
+        torch.backends.cudnn.allow_tf32 = t.tf32
+    if t.deterministic:
+        torch.use_deterministic_algorithms(True, warn_only=True)
+
+
+def eval_tasks_for(dataset, domain: str) -> list[str]:
+    """Every task of the domain whose rewards the dataset holds (z inference needs labelled states)."""
+    from fbperl.envs import list_tasks
+
+    tasks = [task for task in list_tasks(domain) if task in dataset.tasks]
+    missing = [task for task in list_tasks(domain) if task not in dataset.tasks]
+    if not tasks:
+        raise DatasetError(
+            f"{dataset.path}: no task rewards relabelled, so zero-shot evaluation cannot infer z; run "
+            f"`fbperl data relabel {dataset.path} --task all` (or train with eval_episodes=0)")
+    if missing:
+        log.warning("not evaluating %s: not relabelled in %s", ", ".join(missing), dataset.path)
+    return tasks

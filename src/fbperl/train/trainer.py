@@ -1,0 +1,169 @@
+"""The training loop: sample -> update -> (log, evaluate, checkpoint), resumable exactly.
+
+Data flows one way: dataset -> sampler -> batch -> agent.update -> metrics -> logs. Metrics stay on
+the device between log steps (one host sync every ``log_every`` updates).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from fbperl.agents import make_agent
+from fbperl.config import Config
+from fbperl.data import Dataset, TransitionSampler
+from fbperl.errors import DivergenceError
+from fbperl.evaluate import evaluate, summarise
+from fbperl.rundir import EVAL_COLUMNS, EVAL_CSV, METRICS_CSV, MODEL_DIR
+from fbperl.train import checkpoint as ckpt
+from fbperl.train.guard import DivergenceGuard
+from fbperl.train.logging import CsvLog, ScalarSinks
+from fbperl.train.rundirs import update_run_json
+from fbperl.train.setup import configure_torch, eval_tasks_for, resolve_device
+
+log = logging.getLogger("fbperl.train")
+
+
+@dataclass
+class TrainResult:
+    out_dir: Path
+    status: str  # finished | diverged
+    steps_done: int
+    final_scores: dict[str, float] = field(default_factory=dict)
+    blowup_warnings: int = 0
+
+
+class Trainer:
+    """Owns one run: agent, sampler, logs, evaluation schedule and checkpoints."""
+
+    def __init__(self, cfg: Config, dataset: Dataset, run_dir: Path, *, progress: bool = True,
+                 tensorboard: bool = True, wandb_project: str | None = None):
+        self.cfg, self.run_dir, self.progress = cfg, Path(run_dir), progress
+        t = cfg.train
+        self.device = resolve_device(t.device)
+        configure_torch(t, self.device, cfg.net)
+        self.dataset = dataset.subset(t.dataset_subset, seed=t.seed) if t.dataset_subset else dataset
+        self.domain = dataset.domain
+        self.sampler = TransitionSampler(self.dataset, batch_size=cfg.agent.batch_size, seed=t.seed,
+                                         device=self.device, on_device=t.data_on_device and self.device.type == "cuda")
+        self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, device=self.device)
+        self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
+        self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
+        self.metrics_log = CsvLog(self.run_dir / METRICS_CSV)
+        self.eval_log = CsvLog(self.run_dir / EVAL_CSV, EVAL_COLUMNS)
+        self.sinks = ScalarSinks(self.run_dir, tensorboard, wandb_project, cfg.to_dict())
+        self.step = 0
+        self.best_score = -np.inf
+        self.blowups = 0
+        self._acc: dict[str, torch.Tensor] = {}
+        self._acc_count = 0
+        self.last_scores: dict[str, float] = {}
+
+    # -- state -------------------------------------------------------------------------------
+    def payload(self) -> dict:
+        return {"step": self.step, "agent": self.agent.state_dict(), "sampler": self.sampler.state_dict(),
+                "rng": ckpt.rng_state(), "guard": self.guard.state_dict(), "best_score": self.best_score,
+                "blowups": self.blowups, "acc": {k: v.cpu() for k, v in self._acc.items()},
+                "acc_count": self._acc_count, "last_scores": self.last_scores}
+
+    def restore(self, payload: dict) -> None:
+        self.step = payload["step"]
+        self.agent.load_state_dict(payload["agent"])
+        self.sampler.load_state_dict(payload["sampler"])
+        ckpt.set_rng_state(payload["rng"])
+        self.guard.load_state_dict(payload["guard"])
+        self.best_score, self.blowups = payload["best_score"], payload["blowups"]
+        self._acc = {k: v.to(self.device) for k, v in payload["acc"].items()}
+        self._acc_count = payload["acc_count"]
+        self.last_scores = payload.get("last_scores", {})
+        self.metrics_log.truncate_after(self.step)
+        self.eval_log.truncate_after(self.step)
+
+    # -- loop --------------------------------------------------------------------------------
+    def run(self) -> TrainResult:
+        t = self.cfg.train
+        bar = tqdm(total=t.steps, initial=self.step, disable=not self.progress, unit="upd",
+                   desc=f"{self.cfg.agent_name} {self.domain}", dynamic_ncols=True, smoothing=0.05)
+        started, start_step = time.time(), self.step
+        try:
+            while self.step < t.steps:
+                metrics = self.agent.update(self.sampler.sample())
+                self.step += 1
+                self._accumulate(metrics)
+                bar.update(1)
+                if self.step % t.log_every == 0 or self.step == t.steps:
+                    self._log(bar)
+                if self.eval_tasks and (self.step % t.eval_every == 0 or self.step == t.steps):
+                    self._evaluate(bar)
+                if self.step % t.checkpoint_every == 0 or self.step == t.steps:
+                    ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), t.keep_checkpoints)
+                    update_run_json(self.run_dir, steps_done=self.step,
+                                    updates_per_s=round((self.step - start_step) / max(time.time() - started, 1e-9), 2))
+        finally:
+            bar.close()
+            self.sinks.close()
+        self.agent.model.save(self.run_dir / MODEL_DIR)
+        update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
+        return TrainResult(self.run_dir, "finished", self.step, self.last_scores, self.blowups)
+
+    def _accumulate(self, metrics: dict[str, torch.Tensor]) -> None:
+        """Interval mean of every metric (max for ``*_max``), kept on the device: no host sync."""
+        for key, value in metrics.items():
+            value = value.detach().float().to(self.device)
+            if key not in self._acc:
+                self._acc[key] = value.clone()
+            elif key.endswith("_max"):
+                self._acc[key] = torch.maximum(self._acc[key], value)
+            else:
+                self._acc[key] = self._acc[key] + value
+        self._acc_count += 1
+
+    def _log(self, bar) -> None:
+        values = {k: float(v) if k.endswith("_max") else float(v) / self._acc_count for k, v in self._acc.items()}
+        self._acc, self._acc_count = {}, 0
+        verdict = self.guard.check(values)
+        if verdict.nan:
+            self._diverged(f"training diverged at update {self.step}: {verdict.nan}; the last good "
+                           f"checkpoint is kept in {self.run_dir / ckpt.CHECKPOINT_DIR}")
+        values["blowup"] = 0.0
+        if verdict.blowup:
+            self.blowups += 1
+            values["blowup"] = 1.0
+            message = f"blow-up warning at update {self.step}: {verdict.blowup}"
+            log.warning(message)
+            bar.set_description_str(f"{self.cfg.agent_name} {self.domain} BLOW-UP")
+            if self.cfg.train.stop_on_blowup:
+                self._diverged(message + " (stop_on_blowup=true)")
+        self.metrics_log.write({"step": self.step, **values})
+        self.sinks.scalars(self.step, values)
+        bar.set_postfix(fb=f"{values.get('fb_loss', float('nan')):.3g}", q=f"{values.get('actor_q', float('nan')):.3g}",
+                        refresh=False)
+
+    def _diverged(self, message: str) -> None:
+        update_run_json(self.run_dir, status="diverged", failure=message)
+        raise DivergenceError(message)
+
+    def _evaluate(self, bar) -> None:
+        t = self.cfg.train
+        bar.set_postfix_str("evaluating", refresh=True)
+        rollouts = evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
+                            episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
+                            workers=t.eval_workers)
+        for task, ro in rollouts.items():
+            for r in ro.results:
+                self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,
+                                     "return": r.ret, "success": r.success})
+        self.last_scores = summarise(rollouts)
+        self.sinks.scalars(self.step, self.last_scores, prefix="eval")
+        reward_scores = [v for k, v in self.last_scores.items() if not k.startswith("goal:")]
+        score = float(np.mean(reward_scores)) if reward_scores else -np.inf
+        if score > self.best_score:
+            self.best_score = score
+            ckpt.save_best(self.run_dir, self.payload())
+        log.debug("eval at %d: %s", self.step, self.last_scores)

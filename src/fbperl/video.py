@@ -1,0 +1,42 @@
+"""MP4 videos of zero-shot episodes (needs a GL backend and the ``video`` extra)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from fbperl.errors import require
+
+
+@torch.no_grad()
+def record_episode(model, domain: str, task: str, z: torch.Tensor, seed: int, path: Path,
+                   steps: int | None = None, fps: int = 50, height: int = 240, width: int = 320) -> Path:
+    """Roll one episode out with a fixed z, rendering every step, and write it as an MP4."""
+    imageio = require("imageio", "video", "writing videos")
+    require("imageio_ffmpeg", "video", "writing MP4 videos")
+    from fbperl.envs import make_env
+
+    env = make_env(domain, task, seed=seed)
+    obs = env.reset()
+    frames = [env.render(height=height, width=width)]
+    for _ in range(steps or env.episode_length):
+        obs, _, done = env.step(model.act(np.asarray(obs, np.float32), z))
+        frames.append(env.render(height=height, width=width))
+        if done:
+            break
+    env.close()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimwrite(path, frames, fps=fps)
+    return path
+
+
+def write_task_videos(model, dataset, domain: str, tasks: list[str], out_dir: Path, seed: int, z_states: int) -> list[Path]:
+    """One video per reward task, z inferred exactly as in evaluation."""
+    from fbperl.evaluate import labelled_indices, reward_task_z
+
+    rows = labelled_indices(dataset, z_states, seed)
+    return [record_episode(model, domain, task, reward_task_z(model, dataset, task, rows), seed,
+                           Path(out_dir) / f"{task}.mp4") for task in tasks if not task.startswith("goal:")]
