@@ -59,7 +59,7 @@ def mdp() -> TabularMDP:
 
 @pytest.mark.parametrize("agent_name", list(TOLERANCES))
 def test_fb_recovers_successor_measure_and_acts_near_optimally(agent_name, mdp):
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)  # tiny GEMMs: threads only add sync cost
     agent = train_tabular(agent_name, mdp)
     max_err, min_mean_value, min_value = TOLERANCES[agent_name]
     errors, values = [], []

@@ -1,7 +1,40 @@
-"""`fbperl demo`."""
+"""`fbperl demo`: collect -> train -> zero-shot table + plots on the point-mass maze, on the CPU."""
 
-from fbperl.cli._pending import add_pending
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
 
 
 def register(subparsers) -> None:
-    add_pending(subparsers, "demo", "run the embedded demo", 5)
+    p = subparsers.add_parser("demo", help="small maze dataset, short CPU training, zero-shot table + plots")
+    p.add_argument("--out", default="fbperl-demo", help="output folder (default ./fbperl-demo; a rerun reuses its dataset)")
+    p.add_argument("--quick", action="store_true", help="a 1-minute smoke version (tiny data, few updates)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, help="gradient updates (default 3000)")
+    p.add_argument("--transitions", type=int, help="dataset size (default 50000)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from fbperl.demo import QUICK, DemoSettings, format_table, run_demo
+
+    settings = QUICK if args.quick else DemoSettings()
+    changes = {"seed": args.seed}
+    if args.steps:
+        changes.update(steps=args.steps, eval_every=max(1, args.steps // 3))
+    if args.transitions:
+        changes["transitions"] = args.transitions
+    settings = dataclasses.replace(settings, **changes)
+    started = time.time()
+    result = run_demo(Path(args.out), settings, progress=not args.no_progress)
+    print(format_table(result.table, settings.agent))
+    print(f"\nwrote {', '.join(str(f) for f in result.files if f.suffix != '.pdf')} "
+          f"in {time.time() - started:.0f} s")
+    print(f"next: fbperl report {result.out_dir / 'run'} --out {result.out_dir / 'report'}"
+          f"   |   fbperl serve {result.out_dir / 'run'}")
+    return 0

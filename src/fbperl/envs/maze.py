@@ -138,3 +138,15 @@ def _reach_builder(target_xy: tuple[float, float]):
 
 
 TASK_BUILDERS = {name: _reach_builder(xy) for name, xy in REACH_TARGETS.items()}
+
+
+# Walls as axis-aligned rectangles (x0, y0, x1, y1) in the arena plane, for drawing the maze.
+# They mirror the box geoms of assets/point_mass_maze.xml (half-sizes 0.02 thick); a test checks it.
+WALL_RECTANGLES: dict[str, tuple[float, float, float, float]] = {
+    "wall_west": (-0.32, -0.3, -0.28, 0.3),
+    "wall_south": (-0.3, -0.32, 0.3, -0.28),
+    "wall_east": (0.28, -0.3, 0.32, 0.3),
+    "wall_north": (-0.3, 0.28, 0.3, 0.32),
+    "divider_east_west": (-0.18, -0.02, 0.18, 0.02),
+    "divider_north_south": (-0.02, -0.18, 0.02, 0.18),
+}

@@ -1,0 +1,171 @@
+"""`fbperl demo`: the whole method on a laptop CPU in a few minutes.
+
+collect a point-mass-maze dataset with RND -> relabel the four reach tasks -> train FB-PERL-light
+(``net=demo``) -> zero-shot evaluation on the reach tasks and maze goals, against a uniform random
+policy -> a table, a learning curve and a picture of the trajectories.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from fbperl.rundir import EVAL_CSV, MODEL_DIR
+
+log = logging.getLogger("fbperl.demo")
+DOMAIN = "point_mass_maze"
+
+
+@dataclass
+class DemoSettings:
+    """Sized so the whole demo takes well under 10 minutes on 2 CPU cores."""
+
+    transitions: int = 50_000
+    collector: str = "rnd"
+    agent: str = "fbperl-light"
+    steps: int = 3_000
+    batch_size: int = 256
+    eval_every: int = 1_000
+    eval_episodes: int = 10
+    trajectories_per_task: int = 3
+    z_states: int = 10_000
+    seed: int = 0
+    extra_overrides: list[str] = field(default_factory=list)
+
+    def overrides(self) -> list[str]:
+        return ["net=demo", f"seed={self.seed}", f"steps={self.steps}", f"batch_size={self.batch_size}",
+                f"eval_every={self.eval_every}", f"eval_episodes={self.eval_episodes}",
+                f"checkpoint_every={self.eval_every}", f"log_every={min(100, self.eval_every)}",
+                f"z_inference_states={self.z_states}",
+                f"scheduler_period={self.steps}", *self.extra_overrides]
+
+
+QUICK = DemoSettings(transitions=2_000, steps=60, batch_size=64, eval_every=30, eval_episodes=2,
+                     trajectories_per_task=1, z_states=500)
+
+
+class RandomPolicy:
+    """Uniform actions in [-1, 1]^dA: the floor every zero-shot score is read against."""
+
+    goal_z_depends_on_state = False
+    device = torch.device("cpu")
+
+    def __init__(self, action_dim: int, seed: int):
+        self.action_dim = action_dim
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def act(self, obs, z):
+        return torch.rand(obs.shape[0], self.action_dim, generator=self.generator) * 2 - 1
+
+    def infer_z_from_goal(self, goal_obs, obs=None):
+        return torch.zeros(goal_obs.shape[0], 1)
+
+    def infer_z_from_rewards(self, next_obs, rewards, obs=None):
+        return torch.zeros(1)
+
+
+@dataclass
+class DemoResult:
+    out_dir: Path
+    table: pd.DataFrame
+    files: list[Path]
+
+
+def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: bool = True) -> DemoResult:
+    from fbperl.config import resolve_config
+    from fbperl.data import Dataset
+    from fbperl.envs import list_tasks
+    from fbperl.train import train
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data_path = _ensure_dataset(out_dir / "data" / f"maze-{settings.collector}-{settings.transitions}", settings, progress)
+    cfg = resolve_config(settings.agent, overrides=settings.overrides())
+    run_dir = out_dir / "run"
+    result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
+    dataset = Dataset.open(data_path)
+    from fbperl.model import FBModel
+
+    model = FBModel.load(run_dir / MODEL_DIR)
+    tasks = list_tasks(DOMAIN)
+    table = _score_table(run_dir / EVAL_CSV, dataset, tasks, settings)
+    files = _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings)
+    log.info("demo finished: %s (%d updates)", out_dir, result.steps_done)
+    return DemoResult(out_dir, table, files)
+
+
+def _ensure_dataset(path: Path, settings: DemoSettings, progress: bool) -> Path:
+    """Collect and relabel once; a second demo run reuses a complete dataset."""
+    from fbperl.data import Dataset
+    from fbperl.data.collect import collect
+    from fbperl.data.relabel import relabel
+    from fbperl.envs import list_tasks
+    from fbperl.errors import DatasetError
+
+    try:
+        if set(list_tasks(DOMAIN)) <= set(Dataset.open(path).tasks):
+            return path
+    except DatasetError:
+        pass
+    if not (path / "meta.json").is_file():
+        collect(DOMAIN, settings.collector, settings.transitions, path, seed=settings.seed, overwrite=True,
+                progress=progress, command="fbperl demo")
+    relabel(path, list_tasks(DOMAIN), progress=progress)
+    return path
+
+
+def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettings) -> pd.DataFrame:
+    """Final-step returns of the agent and of a random policy; goal-reaching success rate."""
+    from fbperl.evaluate import evaluate, summarise
+
+    frame = pd.read_csv(eval_csv)
+    final = frame[frame["step"] == frame["step"].max()]
+    random_policy = RandomPolicy(dataset.action_dim, settings.seed)
+    baseline = summarise(evaluate(random_policy, dataset, DOMAIN, tasks=tasks, episodes=settings.eval_episodes,
+                                  seed=settings.seed + 99, z_states=10, goals=False))
+    rows = []
+    for task in tasks:
+        returns = final[final["task"] == task]["return"]
+        rows.append({"task": task, settings.agent: returns.mean(), "agent_std": returns.std(ddof=0),
+                     "random policy": baseline[task], "goal success": np.nan})
+    goals = final[final["kind"] == "goal"]
+    if len(goals):
+        rows.append({"task": f"goals ({goals['task'].nunique()} in 4 rooms)", settings.agent: goals["return"].mean(),
+                     "agent_std": goals["return"].std(ddof=0), "random policy": np.nan,
+                     "goal success": goals["success"].astype(float).mean()})
+    return pd.DataFrame(rows)
+
+
+def format_table(table: pd.DataFrame, agent: str) -> str:
+    lines = [f"| task | {agent} return | random policy return | goal success |", "|---|---:|---:|---:|"]
+    for _, row in table.iterrows():
+        rnd = "" if np.isnan(row["random policy"]) else f"{row['random policy']:.1f}"
+        success = "" if np.isnan(row["goal success"]) else f"{100 * row['goal success']:.0f}%"
+        lines.append(f"| {row['task']} | {row[agent]:.1f} ± {row['agent_std']:.1f} | {rnd} | {success} |")
+    return "\n".join(lines)
+
+
+def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings) -> list[Path]:
+    from fbperl.evaluate import labelled_indices, reward_task_z, rollout
+    from fbperl.plots import plot_learning_curves, plot_maze_trajectories
+    from fbperl.rundir import atomic_write_bytes
+
+    markdown = format_table(table, settings.agent)
+    atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())
+    files = [out_dir / "demo_table.md"]
+    files += plot_learning_curves(run_dir / EVAL_CSV, out_dir / "learning_curve",
+                                  title=f"{settings.agent} on point_mass_maze ({settings.collector}, "
+                                        f"{settings.transitions} transitions)")
+    rows = labelled_indices(dataset, settings.z_states, settings.seed)
+    paths = {}
+    for i, task in enumerate(tasks):
+        z = reward_task_z(model, dataset, task, rows)
+        ro = rollout(model, DOMAIN, task, settings.trajectories_per_task, seed=settings.seed + 7 + i, z=z, record=True)
+        paths[task] = ro.trajectories
+    files += plot_maze_trajectories(paths, out_dir / "trajectories", title="zero-shot trajectories (start o, end x)")
+    return files

@@ -1,0 +1,79 @@
+"""Figures people look at: learning curves from eval.csv and maze trajectories."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+
+def save_figure(fig, path: Path) -> list[Path]:
+    """PNG (for READMEs) and PDF (for papers) side by side."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    out = []
+    for suffix in (".png", ".pdf"):
+        target = path.with_suffix(suffix)
+        fig.savefig(target, dpi=150, bbox_inches="tight")
+        out.append(target)
+    plt.close(fig)
+    return out
+
+
+def plot_learning_curves(eval_csv: Path, path: Path, title: str = "") -> list[Path]:
+    """Mean return over episodes per evaluation step, one line per reward task (goals averaged)."""
+    frame = pd.read_csv(eval_csv)
+    frame["curve"] = np.where(frame["kind"] == "goal", "goals (mean)", frame["task"])
+    scores = frame.groupby(["curve", "step"])["return"].mean().reset_index()
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    for curve, group in scores.groupby("curve"):
+        ax.plot(group["step"], group["return"], marker="o", label=curve)
+    ax.set_xlabel("gradient updates")
+    ax.set_ylabel("episode return (0-1000)")
+    ax.set_title(title or "zero-shot evaluation during training")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def draw_maze(ax) -> None:
+    from matplotlib.patches import Circle, Rectangle
+
+    from fbperl.envs.maze import REACH_TARGETS, TARGET_RADIUS, WALL_RECTANGLES
+
+    for x0, y0, x1, y1 in WALL_RECTANGLES.values():
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.3"))
+    for name, (x, y) in REACH_TARGETS.items():
+        ax.add_patch(Circle((x, y), 2 * TARGET_RADIUS, color="tab:red", alpha=0.35))
+        ax.annotate(name.replace("reach_", ""), (x, y), fontsize=6, ha="center", va="bottom",
+                    xytext=(0, 6), textcoords="offset points")
+    ax.set_xlim(-0.33, 0.33)
+    ax.set_ylim(-0.33, 0.33)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_maze_trajectories(trajectories: dict[str, np.ndarray], path: Path, title: str = "") -> list[Path]:
+    """One panel per task: every episode's (x, y) path from start (o) to end (x)."""
+    n = len(trajectories)
+    cols = min(4, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 3 * rows), squeeze=False)
+    for ax, (task, paths) in zip(axes.flat, trajectories.items()):
+        draw_maze(ax)
+        for episode in paths:
+            ax.plot(episode[:, 0], episode[:, 1], lw=0.8, alpha=0.8)
+            ax.plot(*episode[0, :2], "o", ms=3, color="k")
+            ax.plot(*episode[-1, :2], "x", ms=4, color="k")
+        ax.set_title(task, fontsize=9)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    if title:
+        fig.suptitle(title)
+    return save_figure(fig, path)
