@@ -71,11 +71,24 @@ def in_sample_value_loss(
     return expectile_loss(f_dot_z.detach() - o_dot_z, expectile)
 
 
+def orthogonal_regression_loss(forward: torch.Tensor, o_vector: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """mean_i ||(I - z_i z_i^T / ||z_i||^2)(sg(F(s_i, a_i, z_i)) - O(s_i, z_i))||^2.
+
+    The expectile loss pins O only along z; O(s', z) also enters the FB target along every other
+    direction (T_ij = O(s'_i, z_i)^T B(s'_j)), so those components are regressed on F with the
+    dataset action (an in-sample, behaviour-averaged estimate) instead of being left unconstrained.
+    """
+    residual = forward.detach() - o_vector
+    unit = z / z.norm(dim=-1, keepdim=True)
+    orthogonal = residual - (residual * unit).sum(-1, keepdim=True) * unit
+    return orthogonal.pow(2).sum(-1).mean()
+
+
 def implicit_reward(backward: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
     """r_hat_i = B_i^T ((1/b) B^T B)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16)."""
     b32 = backward.float()
     cov = b32.T @ b32 / b32.shape[0]
-    inv_cov = torch.linalg.inv(cov)
+    inv_cov = torch.linalg.inv_ex(cov).inverse  # no exception on a singular cov: NaN reaches the guard
     return ((b32 @ inv_cov) * z.float()).sum(-1)
 
 

@@ -162,7 +162,7 @@ class FBAgent:
                    "ortho_diag": ortho_diag.detach()}
         f_dot_z = (forward.float() * z).sum(-1).min(0).values  # (b,)
         if self.in_sample_value is not None:
-            total = total + self._in_sample_terms(batch, z, f_dot_z, backward, discount, metrics)
+            total = total + self._in_sample_terms(batch, z, forward, f_dot_z, backward, discount, metrics)
         if a.conservative != "none":
             total = total + self._conservative_term(batch, z, forward, backward, metrics)
         if self.value_regulariser is not None:
@@ -175,14 +175,19 @@ class FBAgent:
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics
 
-    def _in_sample_terms(self, batch, z, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+    def _in_sample_terms(self, batch, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
         """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
         a = self.cfg.agent
-        o_dot_z = (self.in_sample_value(batch.obs, z) * z).sum(-1)
+        o_vector = self.in_sample_value(batch.obs, z)
+        o_dot_z = (o_vector * z).sum(-1)
         o_loss = losses.in_sample_value_loss(f_dot_z, o_dot_z, a.expectile)
         metrics["o_loss"] = o_loss.detach()
         metrics["o_error"] = (f_dot_z - o_dot_z).detach().abs().mean()
         term = o_loss
+        if a.o_orthogonal_coef > 0:
+            o_orth = losses.orthogonal_regression_loss(forward.float().mean(0), o_vector.float(), z)
+            metrics["o_orthogonal_loss"] = o_orth.detach()
+            term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
             next_o_dot_z = (self.in_sample_value(batch.next_obs, z) * z).sum(-1)
             b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount)
@@ -288,10 +293,13 @@ def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor) -> dict[
     """Mean diagonal / off-diagonal of M, mean ||B||, and the condition number of (1/b) B^T B."""
     m = measure.mean(0) if measure.dim() == 3 else measure
     cov = backward.T @ backward / backward.shape[0]
-    eig = torch.linalg.eigvalsh(cov)
+    finite = torch.isfinite(cov).all()
+    # eigvalsh raises on NaN input; substitute I and report NaN instead (no host sync)
+    eig = torch.linalg.eigvalsh(torch.where(finite, cov, torch.eye(cov.shape[0], device=cov.device)))
+    condition = torch.where(finite, eig[-1] / eig[0].clamp_min(1e-12), torch.full_like(eig[-1], float("nan")))
     return {
         "m_diag": torch.diagonal(m).mean(),
         "m_off_diag": losses.off_diagonal_mean(m),
         "b_norm": backward.norm(dim=-1).mean(),
-        "cov_condition": eig[-1] / eig[0].clamp_min(1e-12),
+        "cov_condition": condition,
     }

@@ -1,0 +1,129 @@
+"""CLI runs of train -> eval -> resume, evaluation determinism, divergence handling, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+import torch
+
+from fbperl.cli import main
+from tests.pipeline.conftest import TINY
+
+
+def read_run(run):
+    return json.loads((run / "run.json").read_text())
+
+
+def test_train_eval_resume_smoke(maze_dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    rc = main(["train", "--agent", "fbperl-light", "--data", str(maze_dataset), "--out", str(run), "--no-progress",
+               *TINY, "steps=40", "eval_every=20", "checkpoint_every=20"])
+    assert rc == 0
+    info = read_run(run)
+    assert info["status"] == "finished" and info["steps_done"] == 40
+    assert info["dataset_checksum"] and info["agent"] == "fbperl-light" and info["net"] == "demo"
+    for name in ("config.yaml", "env.json", "metrics.csv", "eval.csv", "model/model.safetensors", "checkpoints/best.pt"):
+        assert (run / name).exists(), name
+    metrics = pd.read_csv(run / "metrics.csv")
+    assert list(metrics["step"]) == [10, 20, 30, 40]
+    assert {"fb_loss", "fb_off_diag", "fb_diag", "ortho_loss", "actor_q", "cov_condition", "blowup"} <= set(metrics)
+    evals = pd.read_csv(run / "eval.csv")
+    assert sorted(evals["step"].unique()) == [20, 40]
+    assert {"reach_top_left", "reach_bottom_right", "goal:top_right"} <= set(evals["task"])
+    env = json.loads((run / "env.json").read_text())
+    assert env["packages"]["torch"] and env["packages"]["mujoco"] == "4.0.1"
+
+    # a finished run cannot be resumed, and --out refuses to overwrite it
+    assert main(["train", "--resume", str(run)]) == 2
+    assert "already finished" in capsys.readouterr().err
+    assert main(["train", "--agent", "fb", "--data", str(maze_dataset), "--out", str(run)]) == 2
+    assert "already exists" in capsys.readouterr().err
+
+    # eval of the final model, twice: same seed -> same returns
+    out_a, out_b = tmp_path / "a.csv", tmp_path / "b.csv"
+    for out in (out_a, out_b):
+        assert main(["eval", str(run), "--tasks", "reach_top_right", "goal:bottom_left", "--episodes", "2",
+                     "--out", str(out)]) == 0
+    a, b = pd.read_csv(out_a), pd.read_csv(out_b)
+    assert len(a) == 3 and a.equals(b)
+    assert main(["eval", str(run), "--checkpoint", "20", "--tasks", "reach_top_left", "--episodes", "1",
+                 "--out", str(tmp_path / "c.csv")]) == 0
+    assert main(["eval", str(run), "--tasks", "reach_nowhere"]) == 2
+    assert "unknown task" in capsys.readouterr().err
+
+
+def test_resume_continues_an_interrupted_run(maze_dataset, tmp_path):
+    """A run stopped after its first checkpoint and resumed ends like an uninterrupted one."""
+    from fbperl.config import resolve_config
+    from fbperl.train import resume, train
+    from fbperl.train.rundirs import update_run_json
+
+    overrides = [*TINY, "steps=30", "eval_episodes=0", "checkpoint_every=10", "deterministic=true"]
+    full = tmp_path / "full"
+    train(resolve_config("fb", overrides=overrides), maze_dataset, full, progress=False)
+    part = tmp_path / "part"
+    train(resolve_config("fb", overrides=[*overrides[:-3], "steps=10", "eval_episodes=0", "checkpoint_every=10",
+                                          "deterministic=true"]), maze_dataset, part, progress=False)
+    # pretend the 10-step run was the 30-step one killed after its first checkpoint
+    cfg_text = (part / "config.yaml").read_text().replace("steps: 10\n", "steps: 30\n")
+    (part / "config.yaml").write_text(cfg_text)
+    update_run_json(part, status="running", steps_total=30)
+    (part / "model").rename(part / "model-old")
+    resume(part, progress=False)
+    a = torch.load(full / "checkpoints" / "step_000000000030.pt", weights_only=False)["agent"]["model"]
+    b = torch.load(part / "checkpoints" / "step_000000000030.pt", weights_only=False)["agent"]["model"]
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert pd.read_csv(full / "metrics.csv").equals(pd.read_csv(part / "metrics.csv"))
+
+
+def test_blowup_stops_the_run_when_asked(maze_dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    rc = main(["train", "--agent", "fb", "--data", str(maze_dataset), "--out", str(run), "--no-progress", *TINY,
+               "steps=30", "eval_episodes=0", "blowup_factor=0.001", "stop_on_blowup=true"])
+    assert rc == 3
+    err = capsys.readouterr().err
+    assert "blow-up" in err and "stop_on_blowup" in err
+    assert read_run(run)["status"] == "diverged"
+
+
+def test_blowup_only_warns_by_default(maze_dataset, tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", "--agent", "fb", "--data", str(maze_dataset), "--out", str(run), "--no-progress", *TINY,
+                 "steps=20", "eval_episodes=0", "blowup_factor=0.001"]) == 0
+    assert pd.read_csv(run / "metrics.csv")["blowup"].max() == 1.0
+
+
+def test_nan_loss_stops_with_last_good_checkpoint(maze_dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    rc = main(["train", "--agent", "fb", "--data", str(maze_dataset), "--out", str(run), "--no-progress", *TINY,
+               "steps=400", "eval_episodes=0", "lr=1e8", "lr_actor=1e8", "checkpoint_every=10", "blowup_factor=1e30"])
+    assert rc == 3
+    assert "non-finite" in capsys.readouterr().err
+    info = read_run(run)
+    assert info["status"] == "diverged"
+    for path in (run / "checkpoints").glob("step_*.pt"):
+        state = torch.load(path, weights_only=False)["agent"]["model"]
+        assert all(torch.isfinite(v).all() for v in state.values()), path
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--agent", "fbperl-lite"], "unknown agent 'fbperl-lite'. Did you mean 'fbperl-light'"),
+    (["--agent", "fb", "lrr=1"], "unknown config key 'lrr'"),
+    (["--agent", "fb", "steps=abc"], "steps='abc' is not an integer"),
+    (["--agent", "fb", "f_tokens=3"], "choose one of: 1, 2"),
+])
+def test_bad_train_arguments_give_one_line_errors(maze_dataset, tmp_path, capsys, args, message):
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(maze_dataset), "--out", str(run), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not run.exists()
+
+
+def test_missing_dataset_is_an_error(tmp_path, capsys):
+    assert main(["train", "--agent", "fb", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "r")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
