@@ -1,7 +1,139 @@
-"""`fbperl data`."""
+"""`fbperl data`: collect, import-exorl, relabel, info. Thin: parse, call fbperl.data, print."""
 
-from fbperl.cli._pending import add_pending
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from fbperl.errors import ConfigError
 
 
 def register(subparsers) -> None:
-    add_pending(subparsers, "data", "collect, import, relabel and inspect datasets", 4)
+    parser = subparsers.add_parser("data", help="collect, import, relabel and inspect datasets")
+    commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
+    parser.set_defaults(func=lambda _args: parser.print_help() or 2)
+    _add_collect(commands)
+    _add_import(commands)
+    _add_relabel(commands)
+    _add_info(commands)
+
+
+def _progress(args) -> bool | None:
+    return False if args.quiet else None
+
+
+def _add_collect(commands) -> None:
+    p = commands.add_parser("collect", help="explore a domain and write a dataset")
+    p.add_argument("--domain", required=True)
+    p.add_argument("--algo", required=True, help="random | rnd | diayn")
+    p.add_argument("--transitions", required=True, type=int)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episode-length", type=int, default=None, help="default: the domain's (1000)")
+    p.add_argument("--task", default=None, help="task whose environment reward is stored (default: the domain's)")
+    p.add_argument("--envs", type=int, default=4, help="environments stepped in lock-step (default 4)")
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default 1)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="collector option")
+    p.add_argument("--resume", action="store_true", help="continue OUT.partial/ left by an interrupted run")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_collect)
+
+
+def _collect(args) -> int:
+    from fbperl.data.collect import collect
+
+    options = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
+        options[key.strip()] = value.strip()
+    out = collect(args.domain, args.algo, args.transitions, args.out, seed=args.seed,
+                  episode_length=args.episode_length, task=args.task, resume=args.resume,
+                  overwrite=args.overwrite, n_envs=args.envs, threads=args.threads, options=options,
+                  progress=_progress(args))
+    print(f"wrote {out}")
+    return 0
+
+
+def _add_import(commands) -> None:
+    p = commands.add_parser("import-exorl", help="convert an ExoRL episode folder into a dataset")
+    p.add_argument("path", type=Path, help="the buffer/ folder, or a parent holding DOMAIN/ALGO/buffer/")
+    p.add_argument("--domain", required=True)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--reward-task", action="append", default=[], metavar="TASK",
+                   help="store the files' reward as this task's column (4-wide maze rewards: any of "
+                        "the reach tasks, or 'all')")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_import)
+
+
+def _import(args) -> int:
+    from fbperl.data.dataset import Dataset
+    from fbperl.data.exorl import import_exorl
+
+    out = import_exorl(args.path, args.domain, args.out, reward_tasks=args.reward_task,
+                       overwrite=args.overwrite, progress=_progress(args))
+    dataset = Dataset.open(out)
+    print(f"wrote {out}: {len(dataset)} transitions, {dataset.meta['episodes']} episodes")
+    return 0
+
+
+def _add_relabel(commands) -> None:
+    p = commands.add_parser("relabel", help="add reward columns computed from the stored physics")
+    p.add_argument("dataset", type=Path)
+    p.add_argument("--task", action="append", required=True, help="task name (repeatable)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count for big data)")
+    p.add_argument("--force", action="store_true", help="recompute tasks that are already stored")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_relabel)
+
+
+def _relabel(args) -> int:
+    from fbperl.data.relabel import relabel
+
+    status = relabel(args.dataset, args.task, workers=args.workers, force=args.force, progress=_progress(args))
+    for task, state in status.items():
+        print(f"{task}: {state}")
+    return 0
+
+
+def _add_info(commands) -> None:
+    p = commands.add_parser("info", help="size, dims, tasks and checksum status of a dataset")
+    p.add_argument("dataset", type=Path)
+    p.add_argument("--verify", action="store_true", help="re-hash every array against meta.json")
+    p.add_argument("--json", action="store_true", help="print meta.json")
+    p.set_defaults(func=_info)
+
+
+def _info(args) -> int:
+    from fbperl.data.dataset import Dataset
+
+    dataset = Dataset.open(args.dataset, verify=args.verify)
+    if args.json:
+        json.dump(dataset.meta, sys.stdout, indent=2, sort_keys=True)
+        print()
+        return 0
+    meta = dataset.meta
+    size = sum((dataset.path / info["file"]).stat().st_size for info in meta["arrays"].values())
+    tasks = ", ".join(f"{task} ({info.get('source', '?')})" for task, info in meta.get("tasks", {}).items())
+    versions = meta.get("versions", {})
+    lines = [
+        f"dataset      {dataset.path}",
+        f"domain       {dataset.domain}",
+        f"collector    {meta.get('collector', '?')}",
+        f"transitions  {len(dataset):,} in {meta.get('episodes', '?')} episodes",
+        f"dims         obs {dataset.obs_dim}, action {dataset.action_dim}, physics {dataset.physics_dim}",
+        f"size         {size / 2**20:,.1f} MiB",
+        f"tasks        {tasks or 'none (run `fbperl data relabel DATASET --task T`)'}",
+        f"created      {meta.get('created', '?')} by `{meta.get('command', '?')}`",
+        f"versions     mujoco {versions.get('mujoco', '?')}, dm_control {versions.get('dm_control', '?')}, "
+        f"numpy {versions.get('numpy', '?')}",
+        f"checksum     {dataset.checksum}",
+        f"verified     {'OK: every array matches its sha256, all values finite' if args.verify else 'no (pass --verify)'}",
+    ]
+    print("\n".join(lines))
+    return 0

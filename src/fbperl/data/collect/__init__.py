@@ -1,0 +1,95 @@
+"""Collect a dataset by exploring a domain: ``collect(domain, algo, transitions, out)``.
+
+``n_envs`` environments run in lock-step so the explorer acts on a batch (one network call
+per step for all of them). Each finished episode is appended to ``OUT.partial/`` with the
+explorer's state beside it, so an interrupted run keeps its complete episodes and
+``resume=True`` continues to ``transitions``. The environment's own reward (its default task,
+or ``task``) is stored as a reward column, which is what relabelling is verified against.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from fbperl.data.collect.base import Explorer, build_config
+from fbperl.data.collect.loop import EpisodePlan, run_collection
+from fbperl.data.writer import DatasetWriter
+from fbperl.registry import Registry
+
+log = logging.getLogger(__name__)
+
+COLLECTORS: Registry[str] = Registry("collector")
+COLLECTORS.register("random", "fbperl.data.collect.random:RandomExplorer", help="uniform random actions")
+COLLECTORS.register("rnd", "fbperl.data.collect.rnd:RNDExplorer", help="Random Network Distillation + TD3")
+COLLECTORS.register("diayn", "fbperl.data.collect.diayn:DIAYNExplorer", help="DIAYN skills + TD3")
+
+
+# Defaults per domain, applied before the user's options. The maze is the CPU demo domain:
+# small networks and a higher learning rate so a ~100k-step budget explores all four rooms.
+DOMAIN_OPTIONS: dict[str, dict[str, Any]] = {
+    "point_mass_maze": {"hidden": 128, "batch_size": 256, "update_every": 4, "lr": 1e-3, "actor_lr": 1e-4,
+                        "model_lr": 1e-3},
+}
+
+
+def explorer_class(algo: str) -> type[Explorer]:
+    import importlib
+
+    module, name = COLLECTORS.get(algo).split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | None = None) -> Explorer:
+    """The explorer for ``algo`` sized for ``domain``; ``options`` override its config fields."""
+    from fbperl.envs import domain_spec
+
+    spec = domain_spec(domain)
+    cls = explorer_class(algo)
+    if algo == "random":
+        build_config(cls.Config, options, algo)  # rejects any option
+        return cls(spec.obs_dim, spec.action_dim, seed)
+    config = build_config(cls.Config, {**DOMAIN_OPTIONS.get(domain, {}), **(options or {})}, algo)
+    return cls(spec.obs_dim, spec.action_dim, seed, config)
+
+
+def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int = 0,
+            episode_length: int | None = None, task: str | None = None, resume: bool = False,
+            overwrite: bool = False, n_envs: int = 4, threads: int | None = None,
+            options: dict[str, Any] | None = None, progress: bool | None = None, command: str | None = None) -> Path:
+    """Explore ``domain`` with ``algo`` until the dataset at ``out`` holds ``transitions`` rows."""
+    import torch
+
+    from fbperl.data.dataset import check_task_names
+    from fbperl.envs import domain_spec
+    from fbperl.errors import ConfigError
+
+    spec = domain_spec(domain)
+    task = check_task_names(domain, [task or spec.default_task])[0]
+    episode_length = int(episode_length or spec.episode_length)
+    if not 1 <= episode_length <= spec.episode_length:
+        raise ConfigError(f"--episode-length must be in 1..{spec.episode_length} for {domain}, got {episode_length}")
+    if transitions <= 0:
+        raise ConfigError(f"--transitions must be positive, got {transitions}")
+    torch.set_num_threads(threads or 1)  # tiny networks: one thread beats the sync cost of more
+    explorer = make_explorer(algo, domain, seed, options)
+    collection = {"algo": algo, "seed": seed, "episode_length": episode_length, "task": task,
+                  "n_envs": n_envs, "target_transitions": transitions,
+                  "config": asdict(explorer.config) if explorer.config is not None else {}}
+    writer = DatasetWriter(out, domain, collector=algo, command=command, overwrite=overwrite, resume=resume,
+                           keep_partial=True, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim),
+                           extra_meta={"collection": collection})
+    with writer:
+        if writer.transitions >= transitions:
+            log.info("%s already holds %d transitions", writer.partial, writer.transitions)
+        plan = EpisodePlan(transitions - writer.transitions, episode_length, start_index=writer.episodes)
+        try:
+            run_collection(domain, task, seed, explorer, writer, plan, n_envs=n_envs, progress=progress)
+        except KeyboardInterrupt:
+            log.warning("interrupted: %d complete transitions kept in %s; rerun with --resume to continue",
+                        writer.transitions, writer.partial)
+            raise
+    return Path(out)
+

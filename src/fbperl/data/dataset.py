@@ -1,0 +1,252 @@
+"""Read a dataset folder (see ``fbperl.data.format``): memory-mapped arrays, never a full copy.
+
+A ``Dataset`` is either a whole folder or a *subset* of one: the same memory maps seen through
+a sorted index array of rows, so a 100k subset of a 10M dataset costs 800 kB, not gigabytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fbperl.data.format import (
+    CORE_ARRAYS,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    META_JSON,
+    PARTIAL_SUFFIX,
+    check_npy_file,
+    dataset_checksum,
+    hash_file_data,
+    reward_array_name,
+)
+from fbperl.errors import DatasetError
+
+
+class IndexedArray:
+    """Rows ``base[index]`` of a memory-mapped array, gathered only when indexed."""
+
+    def __init__(self, base: np.ndarray, index: np.ndarray):
+        self.base, self.index = base, index
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (len(self.index), *self.base.shape[1:])
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.base.dtype
+
+    @property
+    def ndim(self) -> int:
+        return self.base.ndim
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, rows) -> np.ndarray:
+        return self.base[self.index[rows]]
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        out = self.base[self.index]
+        return out if dtype is None else out.astype(dtype, copy=False)
+
+
+class Dataset:
+    """Transitions (s, a, s') of one domain with their physics states and reward columns."""
+
+    def __init__(self, path: Path, meta: dict[str, Any], arrays: dict[str, np.ndarray],
+                 index: np.ndarray | None = None, name: str | None = None, checksum: str | None = None):
+        self.path, self.meta = Path(path), meta
+        self._arrays, self._index = arrays, index
+        self.name = name or self.path.name
+        self.checksum = checksum or meta.get("checksum") or dataset_checksum(meta["arrays"])
+
+    # ----------------------------------------------------------------- opening
+    @classmethod
+    def open(cls, path: str | Path, verify: bool = False) -> "Dataset":
+        """Memory-map every array of the folder; ``verify`` also re-hashes them against meta.json."""
+        path = Path(path)
+        meta = read_meta(path)
+        arrays = {}
+        for name, info in meta["arrays"].items():
+            file = path / info["file"]
+            dtype, shape = np.dtype(info["dtype"]), tuple(info["shape"])
+            offset = check_npy_file(file, dtype, shape)
+            arrays[name] = np.memmap(file, dtype=dtype, mode="r", offset=offset, shape=shape)
+        for name in CORE_ARRAYS:
+            if name not in arrays:
+                raise DatasetError(f"{path / META_JSON}: lists no {name!r} array")
+        if verify:
+            verify_checksums(path, meta)
+        return cls(path, meta, arrays)
+
+    # ----------------------------------------------------------------- sizes and names
+    def __len__(self) -> int:
+        return len(self._index) if self._index is not None else int(self.meta["transitions"])
+
+    def __repr__(self) -> str:
+        return f"Dataset({self.name!r}, domain={self.domain!r}, transitions={len(self)}, tasks={self.tasks})"
+
+    @property
+    def domain(self) -> str:
+        return self.meta["domain"]
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.meta["obs_dim"])
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.meta["action_dim"])
+
+    @property
+    def physics_dim(self) -> int:
+        return int(self.meta["physics_dim"])
+
+    @property
+    def tasks(self) -> list[str]:
+        """Names of the tasks whose reward column is stored, sorted."""
+        return sorted(self.meta.get("tasks", {}))
+
+    @property
+    def index(self) -> np.ndarray | None:
+        """Rows of the folder this dataset sees (None: all of them, in order)."""
+        return self._index
+
+    # ----------------------------------------------------------------- arrays
+    def array(self, name: str) -> np.ndarray | IndexedArray:
+        """The named array: a read-only memmap, or an ``IndexedArray`` view for a subset."""
+        if name not in self._arrays:
+            raise DatasetError(f"{self.path}: has no array {name!r}")
+        base = self._arrays[name]
+        return base if self._index is None else IndexedArray(base, self._index)
+
+    def gather(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """``array(name)[rows]`` as an in-memory array; ``rows`` are this dataset's row numbers."""
+        if name not in self._arrays:
+            raise DatasetError(f"{self.path}: has no array {name!r}")
+        rows = np.asarray(rows)
+        return self._arrays[name][rows if self._index is None else self._index[rows]]
+
+    observation = property(lambda self: self.array("observation"))
+    action = property(lambda self: self.array("action"))
+    next_observation = property(lambda self: self.array("next_observation"))
+    physics = property(lambda self: self.array("physics"))
+    episode = property(lambda self: self.array("episode"))
+    discount = property(lambda self: self.array("discount"))
+
+    def reward(self, task: str) -> np.ndarray:
+        """(N,) float32 reward column of ``task`` (a memmap; a gathered copy for a subset)."""
+        if task not in self.tasks:
+            have = f" (relabelled: {', '.join(self.tasks)})" if self.tasks else ""
+            raise DatasetError(
+                f"{self.path}: no rewards for task {task!r}{have}; run "
+                f"`fbperl data relabel {self.path} --task {task}`"
+            )
+        base = self._arrays[reward_array_name(task)]
+        return base if self._index is None else base[self._index]
+
+    # ----------------------------------------------------------------- subsets and checks
+    def episode_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(start, stop) rows of each episode of the folder (episodes are contiguous runs)."""
+        episode = self._arrays["episode"]
+        change = np.flatnonzero(np.diff(episode)) + 1
+        starts = np.concatenate([[0], change]).astype(np.int64)
+        stops = np.concatenate([change, [len(episode)]]).astype(np.int64)
+        return starts, stops
+
+    def subset(self, n_transitions: int, seed: int = 0) -> "Dataset":
+        """Whole episodes, drawn in a seeded random order until at least ``n_transitions`` rows.
+
+        The result is a view (sorted row index over the same memmaps); its length is
+        ``n_transitions`` rounded up to the end of the last episode drawn.
+        """
+        if n_transitions <= 0 or n_transitions > len(self):
+            raise DatasetError(f"{self.path}: cannot take a subset of {n_transitions} from {len(self)} transitions")
+        starts, stops = self._episode_bounds_in_view()
+        order = np.random.default_rng(seed).permutation(len(starts))
+        lengths = (stops - starts)[order]
+        count = int(np.searchsorted(np.cumsum(lengths), n_transitions) + 1)
+        chosen = np.sort(order[:count])
+        local = np.concatenate([np.arange(starts[e], stops[e]) for e in chosen])
+        index = local if self._index is None else self._index[local]
+        token = hashlib.sha256(self.checksum.encode() + np.ascontiguousarray(index).data).hexdigest()
+        return Dataset(self.path, self.meta, self._arrays, index=index,
+                       name=f"{self.name}-subset{n_transitions}-seed{seed}", checksum=token)
+
+    def _episode_bounds_in_view(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._index is None:
+            return self.episode_bounds()
+        episode = self._arrays["episode"][self._index]
+        change = np.flatnonzero(np.diff(episode)) + 1
+        return np.concatenate([[0], change]), np.concatenate([change, [len(episode)]])
+
+    def validate_for_domain(self, domain: str, obs_dim: int | None = None, action_dim: int | None = None) -> None:
+        """DatasetError unless this dataset was made for ``domain`` with its dimensions."""
+        if obs_dim is None or action_dim is None:
+            from fbperl.envs import domain_spec
+
+            spec = domain_spec(domain)
+            obs_dim, action_dim = spec.obs_dim, spec.action_dim
+        if (self.obs_dim, self.action_dim) != (obs_dim, action_dim):
+            raise DatasetError(
+                f"{self.path}: has obs/action dims ({self.obs_dim}, {self.action_dim}) but domain {domain!r} "
+                f"needs ({obs_dim}, {action_dim})"
+            )
+        if self.domain != domain:
+            raise DatasetError(f"{self.path}: was made for domain {self.domain!r}, not {domain!r}")
+
+
+def check_task_names(domain: str, tasks: list[str]) -> list[str]:
+    """``tasks`` without duplicates; UnknownNameError (listing the valid ones) for a task not in ``domain``."""
+    from fbperl.envs import list_tasks
+    from fbperl.errors import UnknownNameError
+
+    valid = list_tasks(domain)
+    for task in tasks:
+        if task not in valid:
+            raise UnknownNameError(f"task of domain {domain!r}", task, valid)
+    return list(dict.fromkeys(tasks))
+
+
+def read_meta(path: Path) -> dict[str, Any]:
+    """Parse and sanity-check ``meta.json`` of a dataset folder."""
+    if not path.exists():
+        partial = path.with_name(path.name + PARTIAL_SUFFIX)
+        hint = f" ({partial} holds an unfinished write; rerun it with --resume)" if partial.exists() else ""
+        raise DatasetError(f"{path}: dataset does not exist{hint}")
+    file = path / META_JSON
+    try:
+        meta = json.loads(file.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{file}: missing; {path} is not an fbperl dataset") from None
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{file}: unreadable ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise DatasetError(f"{file}: not an fbperl dataset (format {meta.get('format')!r})")
+    if meta.get("format_version", 0) > FORMAT_VERSION:
+        raise DatasetError(f"{file}: format version {meta['format_version']} is newer than this fbperl reads")
+    for key in ("domain", "transitions", "arrays", "obs_dim", "action_dim", "physics_dim"):
+        if key not in meta:
+            raise DatasetError(f"{file}: missing key {key!r}")
+    return meta
+
+
+def verify_checksums(path: Path, meta: dict[str, Any]) -> dict[str, str]:
+    """Re-hash every array; DatasetError on the first mismatch or non-finite value."""
+    results = {}
+    for name, info in meta["arrays"].items():
+        file = path / info["file"]
+        sha, finite = hash_file_data(file, np.dtype(info["dtype"]))
+        if sha != info["sha256"]:
+            raise DatasetError(f"{file}: checksum mismatch (stored {info['sha256'][:12]}…, found {sha[:12]}…)")
+        if not finite:
+            raise DatasetError(f"{file}: contains NaN/Inf values")
+        results[name] = sha
+    return results
+

@@ -1,0 +1,150 @@
+"""Import ExoRL episode folders (``DOMAIN/ALGO/buffer/*.npz``) into our format, one episode at a time.
+
+An ExoRL episode has T+1 rows; row 0 is the reset (dummy action, reward 0). Transition t
+(1 ≤ t ≤ T) is (observation[t-1], action[t], observation[t]) with physics[t] the MuJoCo state
+after the step, reward[t] and discount[t].
+"""
+
+from __future__ import annotations
+
+import re
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fbperl.data.dataset import check_task_names
+from fbperl.data.writer import DatasetWriter
+from fbperl.data.progress import progress_bar
+from fbperl.errors import DatasetError
+
+MAZE_REWARD_TASKS = ("reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right")
+REQUIRED_KEYS = ("observation", "action", "physics")
+_NAME = re.compile(r"^(?:.*_)?(\d+)_(\d+)$")  # {timestamp}_{idx}_{len} or {idx}_{len}
+
+
+@dataclass(frozen=True)
+class EpisodeFile:
+    idx: int
+    length: int
+    path: Path
+
+
+def find_buffer(path: Path, domain: str) -> Path:
+    """The folder holding the ``.npz`` episodes: PATH itself, PATH/buffer, or PATH/[DOMAIN/]ALGO/buffer."""
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: does not exist")
+    if not path.is_dir():
+        raise DatasetError(f"{path}: is not a folder of ExoRL episodes")
+    candidates = [[path], [path / "buffer"], sorted(path.glob("*/buffer")), sorted(path.glob(f"{domain}/*/buffer"))]
+    for level in candidates:
+        found = [folder for folder in level if folder.is_dir() and any(folder.glob("*.npz"))]
+        if len(found) == 1:
+            return found[0]
+        if len(found) > 1:
+            listing = ", ".join(str(folder) for folder in found)
+            raise DatasetError(f"{path}: holds several ExoRL buffers ({listing}); pass one of them")
+    raise DatasetError(f"{path}: no ExoRL .npz episodes found (looked in ., buffer/, */buffer/, {domain}/*/buffer/)")
+
+
+def list_episodes(buffer: Path) -> list[EpisodeFile]:
+    """Episode files ordered by their ``idx`` field."""
+    episodes = []
+    for file in buffer.glob("*.npz"):
+        match = _NAME.match(file.stem)
+        if not match:
+            raise DatasetError(f"{file}: name is not {{timestamp}}_{{idx}}_{{len}}.npz or {{idx}}_{{len}}.npz")
+        episodes.append(EpisodeFile(int(match.group(1)), int(match.group(2)), file))
+    episodes.sort(key=lambda e: (e.idx, e.path.name))
+    seen = {}
+    for episode in episodes:
+        if episode.idx in seen:
+            raise DatasetError(f"{episode.path}: episode idx {episode.idx} also used by {seen[episode.idx].name}")
+        seen[episode.idx] = episode.path
+    return episodes
+
+
+def load_episode(episode: EpisodeFile, dims: tuple[int, int, int]) -> dict[str, np.ndarray]:
+    """Read and check one ``.npz`` (keys, row counts, dims, finiteness); DatasetError names the file."""
+    file = episode.path
+    try:
+        with np.load(file, allow_pickle=False) as npz:
+            missing = [key for key in REQUIRED_KEYS if key not in npz.files]
+            if missing:
+                raise DatasetError(f"{file}: missing key(s) {', '.join(missing)} (has {', '.join(npz.files)})")
+            data = {key: np.asarray(npz[key]) for key in npz.files}
+    except DatasetError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, zipfile.LargeZipFile) as exc:
+        raise DatasetError(f"{file}: corrupt or truncated .npz ({type(exc).__name__}: {exc})") from None
+    rows = len(data["observation"])
+    for key, values in data.items():
+        if values.ndim == 0 or len(values) != rows:
+            raise DatasetError(f"{file}: {key} has shape {values.shape}, expected {rows} rows like observation")
+    if rows < 2:
+        raise DatasetError(f"{file}: {rows} rows; an episode needs a reset row and at least one step")
+    if episode.length != rows - 1:
+        raise DatasetError(f"{file}: name says {episode.length} transitions but the file has {rows - 1}")
+    for key, dim in zip(REQUIRED_KEYS, dims):
+        width = data[key].shape[1] if data[key].ndim == 2 else None
+        if width != dim:
+            raise DatasetError(f"{file}: {key} has shape {data[key].shape}, domain needs (rows, {dim})")
+    for key, values in data.items():
+        if values.dtype.kind == "f" and not np.isfinite(values).all():
+            row = int(np.argwhere(~np.isfinite(values.reshape(rows, -1)))[0, 0])
+            raise DatasetError(f"{file}: {key} has NaN/Inf values (first at row {row})")
+    return data
+
+
+def reward_columns(data: dict[str, np.ndarray], file: Path, tasks: list[str], domain: str) -> dict[str, np.ndarray]:
+    """Map the stored reward (rows 1..T) to named task columns (1-wide: one task; 4-wide maze: reach tasks)."""
+    if not tasks:
+        return {}
+    if "reward" not in data:
+        raise DatasetError(f"{file}: no 'reward' array, so --reward-task cannot be used")
+    reward = data["reward"][1:].reshape(len(data["reward"]) - 1, -1).astype(np.float32)
+    width = reward.shape[1]
+    if width == 1:
+        if len(tasks) != 1:
+            raise DatasetError(f"{file}: reward is 1-wide, so give exactly one --reward-task (got {tasks})")
+        return {tasks[0]: reward[:, 0]}
+    if width == len(MAZE_REWARD_TASKS) and domain == "point_mass_maze":
+        return {task: reward[:, MAZE_REWARD_TASKS.index(task)] for task in tasks}
+    raise DatasetError(f"{file}: reward has {width} columns; expected 1 (or 4 for point_mass_maze)")
+
+
+def resolve_reward_tasks(domain: str, tasks: list[str] | None) -> list[str]:
+    """Check task names against the domain; ``all`` on the maze means its four reach tasks."""
+    tasks = list(tasks or [])
+    if domain == "point_mass_maze" and tasks == ["all"]:
+        return list(MAZE_REWARD_TASKS)
+    return check_task_names(domain, tasks)
+
+
+def import_exorl(path: str | Path, domain: str, out: str | Path, reward_tasks: list[str] | None = None,
+                 overwrite: bool = False, progress: bool | None = None, command: str | None = None) -> Path:
+    """Convert an ExoRL buffer into a dataset folder at ``out``; nothing is left at ``out`` on error."""
+    from fbperl.envs import domain_spec
+
+    spec = domain_spec(domain)
+    dims = (spec.obs_dim, spec.action_dim, spec.physics_dim)
+    tasks = resolve_reward_tasks(domain, reward_tasks)
+    buffer = find_buffer(Path(path), domain)
+    episodes = list_episodes(buffer)
+    collector = buffer.parent.name if buffer.name == "buffer" and buffer.parent != buffer else "exorl"
+    extra = {"source": {"kind": "exorl", "path": str(buffer.resolve()), "files": len(episodes)}}
+    with DatasetWriter(out, domain, collector=f"exorl-{collector}", command=command, overwrite=overwrite,
+                       dims=dims, extra_meta=extra, reward_source="exorl") as writer:
+        for episode in progress_bar(episodes, progress, desc=f"import {domain}", unit="episode"):
+            data = load_episode(episode, dims)
+            discount = data["discount"][1:].reshape(-1) if "discount" in data else None
+            writer.add_episode(
+                observations=data["observation"],
+                actions=data["action"][1:],
+                physics=data["physics"][1:],
+                rewards=reward_columns(data, episode.path, tasks, domain),
+                discount=discount,
+            )
+    return Path(out)

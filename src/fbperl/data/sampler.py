@@ -1,0 +1,88 @@
+"""Uniform i.i.d. transition batches from a dataset, from memmaps or from device-resident tensors."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from fbperl.batch import Batch
+from fbperl.data.dataset import Dataset
+from fbperl.data.format import reward_array_name
+
+RESIDENT_MAX_BYTES = 512 << 20  # smaller datasets are copied to the device even if on_device=False
+COPY_CHUNK_ROWS = 1 << 20
+COLUMNS = {"obs": "observation", "action": "action", "next_obs": "next_observation", "discount": "discount"}
+
+
+class TransitionSampler:
+    """Draws batches of ``batch_size`` transitions uniformly with replacement.
+
+    Indices always come from one numpy Generator, so a seed gives the same batches on every
+    device and ``state_dict`` resumes exactly. With ``on_device`` (or when the columns fit in
+    ``RESIDENT_MAX_BYTES``) the columns are copied once to ``device`` and gathered there;
+    otherwise each batch is gathered from the memmaps (only its rows are read) and then moved.
+    """
+
+    def __init__(self, dataset: Dataset, batch_size: int = 512, seed: int = 0,
+                 device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None):
+        self.dataset, self.batch_size = dataset, int(batch_size)
+        self.device = torch.device(device)
+        self.rng = np.random.default_rng(seed)
+        self.columns = dict(COLUMNS)
+        if task is not None:
+            dataset.reward(task)  # DatasetError with the relabel hint when missing
+            self.columns["reward"] = reward_array_name(task)
+        self.resident = bool(on_device) or self._column_bytes() <= RESIDENT_MAX_BYTES
+        self._tensors: dict[str, torch.Tensor] = {}
+        if self.resident:
+            self._tensors = {field: self._to_device(name) for field, name in self.columns.items()}
+
+    def _column_bytes(self) -> int:
+        n = len(self.dataset)
+        return sum(n * int(np.prod(self.dataset.array(name).shape[1:])) * 4 for name in self.columns.values())
+
+    def _to_device(self, name: str) -> torch.Tensor:
+        """Copy one column to the device in chunks, so the host never holds a second full copy."""
+        source = self.dataset.array(name)
+        out = torch.empty(source.shape, dtype=torch.float32, device=self.device)
+        for start in range(0, len(source), COPY_CHUNK_ROWS):
+            chunk = np.array(source[start:start + COPY_CHUNK_ROWS], dtype=np.float32)  # writable copy
+            out[start:start + len(chunk)] = torch.from_numpy(chunk).to(self.device)
+        return out
+
+    def sample_indices(self, n: int | None = None) -> np.ndarray:
+        """``n`` (default batch_size) row numbers drawn uniformly with replacement."""
+        return self.rng.integers(0, len(self.dataset), size=self.batch_size if n is None else n)
+
+    def sample(self) -> Batch:
+        """A Batch of float32 tensors on ``device``: obs, action, next_obs, discount (b,), reward (b,)."""
+        return self.batch_at(self.sample_indices())
+
+    def batch_at(self, rows: np.ndarray) -> Batch:
+        """The transitions at ``rows``, in that order."""
+        if self.resident and self.device.type == "cpu":
+            # numpy's gather is single-threaded: torch's parallel index_select stalls on busy CPUs
+            rows = np.asarray(rows, dtype=np.int64)
+            return Batch(**{field: torch.from_numpy(tensor.numpy().take(rows, axis=0))
+                            for field, tensor in self._tensors.items()})
+        if self.resident:
+            index = torch.from_numpy(np.asarray(rows, dtype=np.int64)).to(self.device, non_blocking=True)
+            return Batch(**{field: tensor.index_select(0, index) for field, tensor in self._tensors.items()})
+        rows = np.asarray(rows, dtype=np.int64)
+        fields = {}
+        for field, name in self.columns.items():
+            # Unsorted fancy indexing: sorting the rows first was measured slower, cold and warm.
+            tensor = torch.from_numpy(np.ascontiguousarray(self.dataset.gather(name, rows), dtype=np.float32))
+            if self.device.type == "cuda":
+                tensor = tensor.pin_memory()
+            fields[field] = tensor.to(self.device, non_blocking=True)
+        return Batch(**fields)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The index RNG's state: restoring it replays the same batches from here on."""
+        return {"rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]

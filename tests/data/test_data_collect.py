@@ -1,0 +1,91 @@
+"""Collectors: datasets of the requested size, resumable, and RND/DIAYN explore the maze better."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fbperl.cli import main
+from fbperl.data import Dataset
+from fbperl.data.collect import collect, loop, make_explorer
+from fbperl.data.coverage import maze_coverage, plot_coverage, visit_counts
+from fbperl.envs import domain_spec
+
+FAST = {"seed_steps": 100, "batch_size": 64, "update_every": 2, "hidden": 32}
+
+
+@pytest.mark.parametrize("domain", ["walker", "quadruped", "point_mass_maze"])
+@pytest.mark.parametrize("algo", ["random", "rnd", "diayn"])
+def test_collect_writes_exactly_n_transitions(tmp_path, domain, algo):
+    options = None if algo == "random" else FAST
+    out = collect(domain, algo, 250, tmp_path / "ds", seed=1, episode_length=100, n_envs=2,
+                  options=options, progress=False)
+    ds = Dataset.open(out, verify=True)
+    spec = domain_spec(domain)
+    assert len(ds) == 250 and ds.meta["episodes"] == 3 and ds.meta["collector"] == algo
+    assert np.bincount(ds.episode[:]).tolist() == [100, 100, 50]
+    assert (ds.obs_dim, ds.action_dim, ds.physics_dim) == (spec.obs_dim, spec.action_dim, spec.physics_dim)
+    assert ds.tasks == [spec.default_task] and ds.meta["collection"]["algo"] == algo
+    assert np.abs(ds.action[:]).max() <= 1.0
+    same_episode = ds.episode[1:] == ds.episode[:-1]
+    np.testing.assert_array_equal(ds.observation[1:][same_episode], ds.next_observation[:-1][same_episode])
+    assert not (tmp_path / "ds" / loop.STATE_FILE).exists()
+
+
+def test_learning_collectors_update_their_networks():
+    for algo in ("rnd", "diayn"):
+        explorer = make_explorer(algo, "point_mass_maze", 0, FAST)
+        rng = np.random.default_rng(0)
+        for env_id in (0, 1):
+            explorer.begin_episode(env_id)
+        for _ in range(150):
+            obs = rng.normal(size=(2, 4)).astype(np.float32)
+            explorer.observe(obs, explorer.act(obs, [0, 1]), obs + 0.01, [0, 1])
+        assert explorer.updates == (300 - FAST["seed_steps"]) // FAST["update_every"]
+        assert set(explorer.stats()) >= {"critic_loss", "intrinsic_reward"}
+
+
+def test_interrupted_collection_resumes_to_n(tmp_path, monkeypatch):
+    out, finished = tmp_path / "ds", []
+    original = loop._finish_episode
+
+    def interrupt_after_two(*args, **kwargs):
+        original(*args, **kwargs)
+        finished.append(1)
+        if len(finished) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(loop, "_finish_episode", interrupt_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        collect("point_mass_maze", "rnd", 500, out, episode_length=100, n_envs=1, options=FAST, progress=False)
+    partial = tmp_path / "ds.partial"
+    assert partial.exists() and not out.exists() and (partial / loop.STATE_FILE).exists()
+    monkeypatch.setattr(loop, "_finish_episode", original)
+    rc = main(["data", "collect", "--domain", "point_mass_maze", "--algo", "rnd", "--transitions", "500",
+               "--out", str(out), "--episode-length", "100", "--envs", "1", "--resume", "--quiet",
+               *[f"--set={key}={value}" for key, value in FAST.items()]])
+    assert rc == 0 and not partial.exists()
+    ds = Dataset.open(out, verify=True)
+    assert len(ds) == 500 and ds.meta["episodes"] == 5
+
+
+def test_coverage_of_known_positions():
+    assert maze_coverage(np.zeros((10, 2))) == 1 / 400
+    grid = np.stack(np.meshgrid(np.linspace(-0.29, 0.29, 20), np.linspace(-0.29, 0.29, 20)), -1).reshape(-1, 2)
+    assert maze_coverage(grid) == 1.0
+    assert maze_coverage(np.array([[-0.3, -0.3], [0.3, 0.3], [0.5, 0.0]])) == 3 / 400  # edges clip in
+    assert visit_counts(grid, bins=10).sum() == 400
+
+
+def test_rnd_and_diayn_cover_more_of_the_maze_than_random(tmp_path):
+    """Same budget for every collector; coverage = fraction of the 20×20 grid visited."""
+    budget, coverage = 6000, {}
+    for algo in ("random", "rnd", "diayn"):
+        options = None if algo == "random" else {"seed_steps": 1000, "update_every": 8}
+        out = collect("point_mass_maze", algo, budget, tmp_path / algo, seed=0, options=options, progress=False)
+        coverage[algo] = maze_coverage(Dataset.open(out).next_observation[:, :2])
+    assert coverage["rnd"] > 1.5 * coverage["random"], coverage
+    assert coverage["diayn"] > 1.5 * coverage["random"], coverage
+    png = plot_coverage({algo: Dataset.open(tmp_path / algo).next_observation[:, :2] for algo in coverage},
+                        tmp_path / "coverage.png")
+    assert png.stat().st_size > 1000
