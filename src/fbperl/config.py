@@ -49,7 +49,7 @@ class AgentConfig:
     weight_init: bool = True  # explicit init (orthogonal MLPs, GPT-style transformers)
     o_network: bool = False  # FB-PERL-regularized: in-sample value network O(s, z)
     expectile: float = 0.7  # tau of the expectile loss for O ("regularization tau")
-    o_orthogonal_coef: float = 1.0  # regress O's components orthogonal to z on F (0 = the thesis's literal L_O)
+    o_orthogonal_coef: float = 0.0  # >0: also regress O orthogonal to z on F (0 = SPEC/thesis L_O)
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
     discrete_policy: Literal["argmax", "softmax"] = "argmax"  # discrete actions only
     softmax_temperature: float = 0.1

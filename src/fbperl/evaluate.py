@@ -119,6 +119,17 @@ def evaluate(model, dataset: Dataset, domain: str, *, tasks: list[str] | None = 
              record: bool = False) -> dict[str, Rollout]:
     """Zero-shot evaluation on reward tasks (z from labelled states) and, on the maze, on goals."""
     tasks = list(tasks) if tasks is not None else list_tasks(domain)
+    was_training = getattr(model, "training", False)
+    if was_training:
+        model.eval()  # once for the whole evaluation: no dropout, no per-step mode switching
+    try:
+        return _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record)
+    finally:
+        if was_training:
+            model.train()
+
+
+def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record):
     rows = labelled_indices(dataset, z_states, seed)
     out: dict[str, Rollout] = {}
     for i, task in enumerate(tasks):

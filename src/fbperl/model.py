@@ -135,10 +135,12 @@ class FBModel(nn.Module):
             obs_t = obs_t.unsqueeze(0)
         if z_t.dim() == 1:
             z_t = z_t.expand(obs_t.shape[0], -1)
-        was_training = self.training
-        self.eval()
-        action = self.policy(obs_t, z_t)
-        self.train(was_training)
+        if self.training:  # toggling train/eval walks every module: only when needed
+            self.eval()
+            action = self.policy(obs_t, z_t)
+            self.train()
+        else:
+            action = self.policy(obs_t, z_t)
         if single:
             action = action[0]
         return action.cpu().numpy() if as_numpy else action
@@ -168,10 +170,11 @@ class FBModel(nn.Module):
         return z[0] if single else z
 
     def _eval_backward(self, obs: torch.Tensor) -> torch.Tensor:
-        was_training = self.backward_map.training
+        if not self.backward_map.training:
+            return self.backward_map(obs)
         self.backward_map.eval()
         out = self.backward_map(obs)
-        self.backward_map.train(was_training)
+        self.backward_map.train()
         return out
 
     # -- persistence ------------------------------------------------------------------------

@@ -54,29 +54,40 @@ def test_train_eval_resume_smoke(maze_dataset, tmp_path, capsys):
     assert "unknown task" in capsys.readouterr().err
 
 
-def test_resume_continues_an_interrupted_run(maze_dataset, tmp_path):
-    """A run stopped after its first checkpoint and resumed ends like an uninterrupted one."""
-    from fbperl.config import resolve_config
-    from fbperl.train import resume, train
-    from fbperl.train.rundirs import update_run_json
+def _train_command(maze_dataset, run, steps):
+    import sys
 
-    overrides = [*TINY, "steps=30", "eval_episodes=0", "checkpoint_every=10", "deterministic=true"]
-    full = tmp_path / "full"
-    train(resolve_config("fb", overrides=overrides), maze_dataset, full, progress=False)
-    part = tmp_path / "part"
-    train(resolve_config("fb", overrides=[*overrides[:-3], "steps=10", "eval_episodes=0", "checkpoint_every=10",
-                                          "deterministic=true"]), maze_dataset, part, progress=False)
-    # pretend the 10-step run was the 30-step one killed after its first checkpoint
-    cfg_text = (part / "config.yaml").read_text().replace("steps: 10\n", "steps: 30\n")
-    (part / "config.yaml").write_text(cfg_text)
-    update_run_json(part, status="running", steps_total=30)
-    (part / "model").rename(part / "model-old")
-    resume(part, progress=False)
-    a = torch.load(full / "checkpoints" / "step_000000000030.pt", weights_only=False)["agent"]["model"]
-    b = torch.load(part / "checkpoints" / "step_000000000030.pt", weights_only=False)["agent"]["model"]
-    for key in a:
-        assert torch.equal(a[key], b[key]), key
-    assert pd.read_csv(full / "metrics.csv").equals(pd.read_csv(part / "metrics.csv"))
+    return [sys.executable, "-m", "fbperl", "train", "--agent", "fb", "--data", str(maze_dataset), "--out",
+            str(run), "--no-progress", *TINY, f"steps={steps}", "eval_episodes=0", "checkpoint_every=50",
+            "deterministic=true", "threads=1"]
+
+
+def test_resume_after_sigkill_reproduces_the_uninterrupted_run(maze_dataset, tmp_path):
+    """SIGKILL a training subprocess after a checkpoint, resume it: same parameters, same metrics.csv."""
+    import signal
+    import subprocess
+    import time
+
+    steps = 400
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    subprocess.run(_train_command(maze_dataset, full, steps), check=True, capture_output=True)
+    proc = subprocess.Popen(_train_command(maze_dataset, killed, steps), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (killed / "checkpoints" / "step_000000000100.pt").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert read_run(killed)["status"] == "running"  # a kill leaves no chance to say otherwise
+    assert not (killed / "checkpoints" / f"step_{steps:012d}.pt").exists(), "the run finished before the kill"
+    assert main(["train", "--resume", str(killed), "--no-progress"]) == 0
+    a = torch.load(full / "checkpoints" / f"step_{steps:012d}.pt", weights_only=False)["agent"]
+    b = torch.load(killed / "checkpoints" / f"step_{steps:012d}.pt", weights_only=False)["agent"]
+    for part in ("model", "target_forward", "target_backward"):
+        for key in a[part]:
+            assert torch.equal(a[part][key], b[part][key]), (part, key)
+    pd.testing.assert_frame_equal(pd.read_csv(full / "metrics.csv"), pd.read_csv(killed / "metrics.csv"))
+    assert read_run(killed)["status"] == "finished"
 
 
 def test_blowup_stops_the_run_when_asked(maze_dataset, tmp_path, capsys):

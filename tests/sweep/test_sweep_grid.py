@@ -1,0 +1,115 @@
+"""Sweep files: expansion (counts, names, order), override precedence, and one-line errors naming the key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fbperl.cli import main
+from fbperl.config import resolve_config
+from fbperl.sweep import SweepFileError, expand, load_sweep, parse_sweep
+from fbperl.sweep.grid import parse_size, size_label
+
+REPO = Path(__file__).resolve().parents[2]
+BASE = {"agents": ["fb", "fbperl-light"], "domains": ["walker", "point_mass_maze"],
+        "datasets": {"rnd": "data/{domain}/rnd"}, "sizes": ["100k", "10M"], "seeds": 3}
+
+
+def grid(**changes):
+    return parse_sweep({**BASE, **changes}, source="s.yaml")
+
+
+def test_expansion_counts_names_and_paths(tmp_path):
+    specs = expand(grid(), tmp_path / "out", data_root=tmp_path)
+    assert len(specs) == 2 * 2 * 1 * 2 * 3
+    assert specs[0].name == "fb/walker/rnd/100k/seed0"
+    assert specs[-1].name == "fbperl-light/point_mass_maze/rnd/10M/seed2"
+    assert len({s.name for s in specs}) == len(specs)
+    assert specs[0].dataset_path == str(tmp_path / "data/walker/rnd")
+    assert specs[0].config_overrides()[-2:] == ["seed=0", "dataset_subset=100000"]
+    # a rerun expands to the same names in the same order
+    assert [s.name for s in expand(grid(), tmp_path / "out", data_root=tmp_path)] == [s.name for s in specs]
+
+
+def test_sizes_seeds_datasets_and_exclude(tmp_path):
+    assert [parse_size(v, "x") for v in ("100k", "10M", 2000, "1.5M", "full", "8_928_000")] == \
+        [100_000, 10_000_000, 2000, 1_500_000, 0, 8_928_000]
+    assert [size_label(n) for n in (0, 2000, 100_000, 10_000_000, 8_928_000)] == ["full", "2k", "100k", "10M", "8.928M"]
+    g = grid(datasets=["/d/{domain}/rnd", "/d/{domain}-diayn", "{sweep_dir}/own"], seeds=[4, 7], sizes=["full"],
+             exclude=[{"agent": "fb", "domain": "walker"}, {"dataset": ["own"], "seed": 7}])
+    specs = expand(g, tmp_path / "sw", validate=False)
+    names = {s.name for s in specs}
+    assert "fbperl-light/walker/diayn/full/seed7" in names and "fbperl-light/walker/own/full/seed4" in names
+    assert not any(n.startswith("fb/walker/") for n in names) and not any("own/full/seed7" in n for n in names)
+    assert len(specs) == 2 * 2 * 3 * 2 - 6 - 3  # fb on walker: 6; own seed 7: 4 less the one already out
+    own = next(s for s in specs if s.dataset == "own")
+    assert own.dataset_path == str((tmp_path / "sw").absolute() / "own") and own.config_overrides()[-1] == "seed=4"
+    paths = expand(g, tmp_path / "sw", dataset_paths={"rnd": "/elsewhere/{domain}"}, validate=False)
+    assert {s.dataset_path for s in paths if s.dataset == "rnd"} == {"/elsewhere/walker", "/elsewhere/point_mass_maze"}
+
+
+def test_override_precedence_common_domain_agent_command_line(tmp_path):
+    g = parse_sweep({**BASE, "overrides": {"lr": 1e-3, "steps": 100, "net": "demo", "batch_size": 64},
+                     "domain_overrides": {"walker": {"lr": 2e-3, "steps": 200}},
+                     "agent_overrides": {"fb": ["lr=3e-3"]}}, source="s.yaml", cli_overrides=["batch_size=32"])
+    specs = {s.name: s for s in expand(g, tmp_path)}
+    cfg = lambda name: resolve_config(name.split("/")[0], overrides=specs[name].config_overrides())  # noqa: E731
+    walker_fb, walker_light = cfg("fb/walker/rnd/10M/seed1"), cfg("fbperl-light/walker/rnd/10M/seed1")
+    maze_light = cfg("fbperl-light/point_mass_maze/rnd/100k/seed2")
+    assert (walker_fb.agent.lr, walker_fb.train.steps) == (3e-3, 200)
+    assert (walker_light.agent.lr, walker_light.train.steps) == (2e-3, 200)
+    assert (maze_light.agent.lr, maze_light.train.steps, maze_light.net) == (1e-3, 100, "demo")
+    assert {walker_fb.agent.batch_size, maze_light.agent.batch_size} == {32}
+    assert (maze_light.train.seed, maze_light.train.dataset_subset) == (2, 100_000)
+
+
+@pytest.mark.parametrize("changes, expected", [
+    ({"agentz": ["fb"]}, "unknown key 'agentz' (did you mean 'agents'?)"),
+    ({"seeds": "many"}, "seeds: expected a count or a list of non-negative integers"),
+    ({"sizes": ["100q"]}, "sizes: '100q' is not a size"),
+    ({"agents": ["fb", "fbperl-lite"]}, "agents: unknown agent 'fbperl-lite'. Did you mean 'fbperl-light'"),
+    ({"domains": ["walker", "maze"]}, "domains: unknown domain 'maze'"),
+    ({"overrides": {"lrr": 1}}, "overrides: unknown config key 'lrr'. Did you mean 'lr'"),
+    ({"agent_overrides": {"fb": {"q_heads": 3}}}, "agent_overrides.fb: q_heads=3 is not valid"),
+    ({"agent_overrides": {"hilp": {"lr": 1}}}, "agent_overrides: 'hilp' is not one of the sweep's agents"),
+    ({"domain_overrides": {"walker": ["steps"]}}, "domain_overrides.walker: 'steps' is not of the form key=value"),
+    ({"overrides": {"seed": 3}}, "'seed' is set by the grid's 'seeds', not as an override"),
+    ({"datasets": {"rnd": "data/{algo}"}}, "has an unknown placeholder"),
+    ({"exclude": [{"agnt": "fb"}]}, "unknown key 'agnt' (did you mean 'agent'?)"),
+    ({"exclude": [{"agent": "fb"}, {"agent": "fbperl-light"}]}, "the grid expands to no runs"),
+])
+def test_bad_sweep_file_is_one_line_naming_the_key(tmp_path, changes, expected):
+    with pytest.raises(SweepFileError) as info:
+        expand(grid(**changes), tmp_path)
+    message = str(info.value)
+    assert expected in message and message.startswith("s.yaml: ") and "\n" not in message
+
+
+def test_missing_key_and_broken_yaml_through_the_cli(tmp_path, capsys):
+    missing = tmp_path / "missing.yaml"
+    missing.write_text(yaml.safe_dump({k: v for k, v in BASE.items() if k != "seeds"}))
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("agents: [fb\ndomains: walker\n")
+    for path, expected in ((missing, "missing key 'seeds'"), (broken, "not valid YAML"),
+                           (tmp_path / "nope.yaml", "does not exist")):
+        assert main(["sweep", str(path), "--dry-run"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert expected in err and err.startswith("fbperl: error: ") and len(err.splitlines()) == 1
+    with pytest.raises(SystemExit) as info:  # argparse: usage and exit 2
+        main(["sweep", str(missing), "--local", "--address", "auto"])
+    assert info.value.code == 2
+
+
+def test_shipped_sweep_files_expand(tmp_path):
+    counts = {"smoke.yaml": 4, "thesis_table_6_3.yaml": 45, "thesis_tables_6_4_6_5.yaml": 450}
+    for name, count in counts.items():
+        g = load_sweep(REPO / "sweeps" / name)
+        specs = expand(g, tmp_path / g.name, data_root=tmp_path)
+        assert len(specs) == count, name
+    specs = expand(load_sweep(REPO / "sweeps" / "thesis_tables_6_4_6_5.yaml"), tmp_path, data_root=tmp_path)
+    assert {s.agent for s in specs if s.size == 100_000} == {"fb", "vcfb", "mcfb", "hilp", "fbperl-reg"}
+    assert {s.agent for s in specs if s.size == 10_000_000} == {"fb", "vcfb", "mcfb", "hilp", "fbperl-light"}
+    thesis = resolve_config("fbperl-light", overrides=specs[-1].config_overrides())
+    assert (thesis.net, thesis.train.steps) == ("thesis", 1_000_000)
