@@ -145,6 +145,7 @@ class Config:
                 raise UnknownNameError("config section", section, list(SECTIONS) + ["agent_name", "net"])
             for key, value in (values or {}).items():
                 _set_field(cfg, section, key, value)
+        validate(cfg)
         return cfg
 
 
@@ -246,6 +247,14 @@ def set_key(cfg: Config, key: str, value: Any) -> None:
     _set_field(cfg, FIELD_SECTION[key], key, value)
 
 
+def min_width(z_dim: int) -> int:
+    """Smallest scaled width: z_dim rounded up to a multiple of 16 (divisible by the head counts).
+
+    A B or F thinner than d has a rank-deficient output covariance (orthonormality unreachable).
+    """
+    return 16 * -(-z_dim // 16)
+
+
 def apply_net_preset(cfg: Config, name: str) -> None:
     """Scale every width of the agent's thesis-size networks by the preset's divisor."""
     if name not in _NET_WIDTH_DIVISOR:
@@ -253,7 +262,7 @@ def apply_net_preset(cfg: Config, name: str) -> None:
     old, new = _NET_WIDTH_DIVISOR[cfg.net], _NET_WIDTH_DIVISOR[name]
     for width in _WIDTH_FIELDS:
         thesis_width = getattr(cfg.arch, width) * old
-        setattr(cfg.arch, width, max(16, thesis_width // new))
+        setattr(cfg.arch, width, max(min_width(cfg.agent.z_dim), thesis_width // new))
     cfg.net = name
 
 
@@ -333,6 +342,9 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"q_heads={a.q_heads} is not valid; choose one of: 1, 2")
     if a.b_reg_coef > 0 and not a.o_network:
         raise ConfigError("b_reg_coef > 0 needs o_network=true (its target uses O(s', z))")
+    if a.b_reg_coef > 0 and a.batch_size < a.z_dim:
+        raise ConfigError(f"b_reg_coef > 0 needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
+                          "the B regulariser inverts the batch covariance of B")
     if a.b_reg_coef > 0 and t.autocast == "bf16":
         raise ConfigError("autocast=bf16 cannot be used with the B regulariser (b_reg_coef > 0): "
                           "its covariance inverse needs fp32")

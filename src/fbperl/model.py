@@ -200,7 +200,7 @@ class FBModel(nn.Module):
             spec = ModelSpec.from_dict(json.loads((directory / MODEL_JSON).read_text())["spec"])
             model = cls(spec)
             model.load_state_dict(load_file(directory / MODEL_WEIGHTS))
-        except (KeyError, TypeError, ValueError, RuntimeError, json.JSONDecodeError) as exc:
+        except Exception as exc:  # safetensors' SafetensorError derives from Exception only
             raise CheckpointError(f"cannot load the model in {directory}: {str(exc).splitlines()[0]}") from None
         return model.to(device).eval()
 

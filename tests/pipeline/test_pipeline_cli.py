@@ -28,7 +28,7 @@ def test_train_eval_resume_smoke(maze_dataset, tmp_path, capsys):
         assert (run / name).exists(), name
     metrics = pd.read_csv(run / "metrics.csv")
     assert list(metrics["step"]) == [10, 20, 30, 40]
-    assert {"fb_loss", "fb_off_diag", "fb_diag", "ortho_loss", "actor_q", "cov_condition", "blowup"} <= set(metrics)
+    assert {"fb_loss", "fb_off_diag", "fb_diag", "ortho_loss", "actor_q", "cov_condition_last", "blowup"} <= set(metrics)
     evals = pd.read_csv(run / "eval.csv")
     assert sorted(evals["step"].unique()) == [20, 40]
     assert {"reach_top_left", "reach_bottom_right", "goal:top_right"} <= set(evals["task"])

@@ -170,7 +170,8 @@ class FBAgent:
         self.fb_optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.fb_optimizer.step()
-        metrics.update(_measure_diagnostics(measure.detach(), backward.detach()))
+        with_condition = (self.step + 1) % self.cfg.train.log_every == 0  # eigvalsh syncs a GPU
+        metrics.update(_measure_diagnostics(measure.detach(), backward.detach(), with_condition))
         metrics["fz"] = f_dot_z.detach().mean()
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics
@@ -207,7 +208,7 @@ class FBAgent:
         q = (forward.float() * z).sum(-1).min(0).values
         loss = losses.actor_loss(q)
         self.actor_optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.backward(inputs=list(self.model.actor.parameters()))  # F's weight gradients are not needed
         self.actor_optimizer.step()
         return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
 
@@ -268,16 +269,18 @@ class FBAgent:
 
 
 def _frozen_copy(module: nn.Module) -> nn.Module:
-    target = copy.deepcopy(module)
+    """A target network: no gradients, and eval mode so dropout does not add noise to targets."""
+    target = copy.deepcopy(module).eval()
     for p in target.parameters():
         p.requires_grad_(False)
     return target
 
 
 def _optimizer(a, params, lr: float) -> torch.optim.Optimizer:
+    # fused kernels: one pass over all parameters instead of a Python loop over tensors
     if a.optimizer == "adamw":
-        return torch.optim.AdamW(params, lr=lr, weight_decay=a.weight_decay)
-    return torch.optim.Adam(params, lr=lr)
+        return torch.optim.AdamW(params, lr=lr, weight_decay=a.weight_decay, fused=True)
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 def _scheduler(a, optimizer):
@@ -289,17 +292,17 @@ def _scheduler(a, optimizer):
 
 
 @torch.no_grad()
-def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Mean diagonal / off-diagonal of M, mean ||B||, and the condition number of (1/b) B^T B."""
+def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor, with_condition: bool) -> dict[str, torch.Tensor]:
+    """Mean diagonal / off-diagonal of M, mean ||B||, and (when asked) the condition number of (1/b) B^T B."""
     m = measure.mean(0) if measure.dim() == 3 else measure
+    out = {"m_diag": torch.diagonal(m).mean(), "m_off_diag": losses.off_diagonal_mean(m),
+           "b_norm": backward.norm(dim=-1).mean()}
+    if not with_condition:
+        return out
     cov = backward.T @ backward / backward.shape[0]
     finite = torch.isfinite(cov).all()
     # eigvalsh raises on NaN input; substitute I and report NaN instead (no host sync)
     eig = torch.linalg.eigvalsh(torch.where(finite, cov, torch.eye(cov.shape[0], device=cov.device)))
     condition = torch.where(finite, eig[-1] / eig[0].clamp_min(1e-12), torch.full_like(eig[-1], float("nan")))
-    return {
-        "m_diag": torch.diagonal(m).mean(),
-        "m_off_diag": losses.off_diagonal_mean(m),
-        "b_norm": backward.norm(dim=-1).mean(),
-        "cov_condition": condition,
-    }
+    out["cov_condition_last"] = condition
+    return out

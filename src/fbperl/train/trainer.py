@@ -120,12 +120,15 @@ class Trainer:
                 self._acc[key] = value.clone()
             elif key.endswith("_max"):
                 self._acc[key] = torch.maximum(self._acc[key], value)
+            elif key.endswith("_last"):
+                self._acc[key] = value.clone()
             else:
                 self._acc[key] = self._acc[key] + value
         self._acc_count += 1
 
     def _log(self, bar) -> None:
-        values = {k: float(v) if k.endswith("_max") else float(v) / self._acc_count for k, v in self._acc.items()}
+        values = {k: float(v) if k.endswith(("_max", "_last")) else float(v) / self._acc_count
+                  for k, v in self._acc.items()}
         self._acc, self._acc_count = {}, 0
         verdict = self.guard.check(values)
         if verdict.nan:
