@@ -80,7 +80,7 @@ def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch
             action = model.act(obs_t, z_step).cpu().numpy()
             obs, reward, done = envs.step(action)
             if kind == "goal":
-                reward = _goal_reward(obs, goal_obs)
+                reward = goal_reward(obs, goal_obs)
             returns += reward
             step_rewards.append(np.asarray(reward, dtype=np.float32))
             if record:
@@ -104,7 +104,7 @@ def _episode_length(domain: str) -> int:
     return domain_spec(domain).episode_length
 
 
-def _goal_reward(obs: np.ndarray, goal_obs: np.ndarray) -> np.ndarray:
+def goal_reward(obs: np.ndarray, goal_obs: np.ndarray) -> np.ndarray:
     """Goal-reaching reward: the maze's ``near`` term at the goal (1 within the radius, 0.1 at twice it)."""
     from dm_control.utils.rewards import tolerance
 
