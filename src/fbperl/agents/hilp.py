@@ -1,0 +1,328 @@
+"""HILP: Hilbert foundation policies (Park, Kreiman & Levine 2024, "Foundation policies with Hilbert
+representations"), the non-FB baseline of thesis Table 6.2.
+
+One update:
+
+1. Hilbert representation phi: a goal-conditioned value V(s, g) = -||phi(s) - phi(g)|| trained
+   IQL-style (reward -1 until s = g, expectile ``expectile`` = 0.95 weighted by the sign of the
+   advantage, two phi networks and their Polyak targets, the target taking their min);
+2. z: Gaussian on the sqrt(d) sphere, or (with probability ``mix_ratio``) the whitened
+   phi(s') - phi(s) of a random batch transition;
+3. latent critic Q_z(s, a) = F(s, a, z)^T z for the intrinsic reward r_z = (phi(s') - phi(s))^T z,
+   TD3-style (two heads, the target from the head with the smaller Q, target policy smoothing);
+   F is a successor feature of phi(s') - phi(s), regressed on phi(s') - phi(s) + gamma F^-(s', a', z)
+   as in HILP's zero-shot code with ``q_loss=False`` (its walker / cheetah setting; on our tabular
+   harness it learns the advantages about twice as well as the scalar Q-loss on r_z);
+4. actor maximising min_heads Q_z(s, pi(s, z)).
+
+Zero-shot: z_R = sqrt(d) normalise(argmin_z sum_k (r_k - (phi(s'_k) - phi(s_k))^T z)^2) (least squares);
+z_g = sqrt(d) normalise(phi(g) - phi(s)), recomputed at every state (``goal_z_depends_on_state``).
+
+Goal sampling. HILP samples goals from the future of the same trajectory (geometric offset,
+p = 0.625) or uniformly from the dataset (p = 0.375). A :class:`~fbperl.batch.Batch` carries only
+(s, a, s'), so unless it has a ``future_obs`` field we use s' as the trajectory goal (the nearest
+future state: V(s, s') bootstraps from V(s', s') = 0) and the obs of a random batch transition as
+the random goal; temporal distances to far goals are then learnt by bootstrapping through V(s', g).
+
+Hyper-parameters (sources: [Z] HILP's zero-shot code hilp_zsrl, ``SFAgentConfig`` and its README
+commands; [G] HILP's goal-conditioned code hilp_gcrl/main.py flags; [S] SPEC 3):
+  expectile 0.95 [S, G] ([Z]'s ExoRL runs use 0.5 for reward tasks, 0.9 for goal tasks: ``expectile=``);
+  value discount = ``discount`` 0.98 [Z hilp_discount; 0.96 in its walker command];
+  phi: Linear-LayerNorm-Tanh 512, Linear-ReLU 512, Linear d (``b_hidden_dim``, ``b_layers``) [Z phi_hidden_dim];
+  phi lr = 5 x ``lr`` [Z lr_coef], phi target Polyak 0.005 [Z, G tau]; critic/actor lr 1e-4 [Z lr];
+  critic target Polyak ``polyak`` 0.01 [Z sf_target_tau]; critic = original FB forward map with two heads,
+  actor = FB actor, widths 1024 / 512 [Z hidden_dim, feature_dim]; z_dim 50, mix_ratio 0.5 [Z];
+  policy noise 0.2 clipped at 0.3 [Z stddev_schedule, stddev_clip]; batch 1024 [Z]; Adam, no scheduler [Z];
+  orthogonal init [Z utils.weight_init]; random-goal probability 0.375 [Z, G p_randomgoal].
+HILP ignores ``autocast`` and ``compile``. Discrete actions are supported (the critic is evaluated
+for every action; the target and the policy take the argmax), which the tabular tests use.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from fbperl import losses
+from fbperl.batch import Batch
+from fbperl.config import Config
+from fbperl.errors import CheckpointError, FbperlError
+from fbperl.model import MODEL_JSON, FBModel, ModelSpec, _as_tensor, build_actor, build_forward, mix_z, sample_gaussian_z
+from fbperl.nets.init import init_weights
+from fbperl.nets.mlp import mlp, project_to_sphere
+
+PHI_LR_COEF = 5.0
+PHI_POLYAK = 0.005
+P_RANDOM_GOAL = 0.375
+GOAL_REACHED_EPS = 1e-6
+
+
+def hilbert_value(phi_obs: torch.Tensor, phi_goal: torch.Tensor) -> torch.Tensor:
+    """V(s, g) = -||phi(s) - phi(g)||, with the squared distance clamped at 1e-6 (finite gradient at s = g)."""
+    return -(phi_obs - phi_goal).pow(2).sum(-1).clamp_min(1e-6).sqrt()
+
+
+def hilbert_value_loss(advantage: torch.Tensor, residual: torch.Tensor, expectile: float) -> torch.Tensor:
+    """L = mean |tau - 1[A < 0]| (Q - V)^2: the expectile weight follows the target advantage A (HILP's IQL form)."""
+    weight = torch.where(advantage >= 0, expectile, 1.0 - expectile)
+    return (weight * residual.pow(2)).mean()
+
+
+def intrinsic_reward(phi_obs: torch.Tensor, phi_next: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """r_z(s, s') = (phi(s') - phi(s))^T z."""
+    return ((phi_next - phi_obs) * z).sum(-1)
+
+
+def successor_feature_loss(forward: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """L = sum_heads mean ||F_h(s, a, z) - [phi(s') - phi(s) + gamma F^-(s', a', z)]||^2 / d (target detached).
+
+    Q_z = F^T z, so this regresses every reward direction z' at once; its z-projection is the TD3
+    Q-loss on r_z = (phi(s') - phi(s))^T z (HILP's ``q_loss=False`` form, used for walker and cheetah).
+    """
+    return (forward - target.detach()).pow(2).mean((-2, -1)).sum()
+
+
+def build_phi(spec: ModelSpec) -> nn.Module:
+    return mlp(spec.obs_dim, spec.arch.b_hidden_dim, spec.z_dim, spec.arch.b_layers)
+
+
+class HILPModel(FBModel):
+    """HILP inference model: phi(s), the latent critic F(s, a, z) (Q_z = F^T z) and the actor pi(s, z).
+
+    It reuses FBModel's acting, action encoding and persistence; phi takes B's place in z inference.
+    """
+
+    goal_z_depends_on_state = True
+
+    def __init__(self, spec: ModelSpec):
+        nn.Module.__init__(self)
+        self.spec = spec
+        self.forward_map = build_forward(spec)
+        self.phi = build_phi(spec)
+        self.actor = build_actor(spec)
+
+    def backward(self, obs: torch.Tensor) -> torch.Tensor:
+        raise FbperlError("HILP has no backward map B; its state representation is model.features(obs)")
+
+    @torch.no_grad()
+    def features(self, obs) -> torch.Tensor:
+        """phi(s): (n, d), in eval mode."""
+        was_training = self.phi.training
+        self.phi.eval()
+        out = self.phi(_as_tensor(obs, self.device))
+        self.phi.train(was_training)
+        return out
+
+    @torch.no_grad()
+    def infer_z_from_rewards(self, next_obs, rewards, obs=None) -> torch.Tensor:
+        """z_R = sqrt(d) normalise(pinv(phi(s') - phi(s)) r): least squares of rewards on phi differences."""
+        if obs is None:
+            raise FbperlError("HILP reward inference regresses rewards on phi(s') - phi(s): pass obs=")
+        diff = (self.features(next_obs) - self.features(obs)).float()
+        rewards_t = _as_tensor(rewards, self.device).reshape(-1, 1).float()
+        z = (torch.linalg.pinv(diff) @ rewards_t).squeeze(-1)
+        if not torch.isfinite(z).all() or z.norm() == 0:
+            return torch.zeros(self.spec.z_dim, device=self.device)
+        return project_to_sphere(z)
+
+    @torch.no_grad()
+    def infer_z_from_goal(self, goal_obs, obs=None) -> torch.Tensor:
+        """z_g = sqrt(d) normalise(phi(g) - phi(s)); one (goal, state) or batches of them."""
+        if obs is None:
+            raise FbperlError("HILP's goal z = phi(g) - phi(s) depends on the current state: pass obs=")
+        goal, state = _as_tensor(goal_obs, self.device), _as_tensor(obs, self.device)
+        single = goal.dim() == 1 and state.dim() == 1
+        z = project_to_sphere(self.features(goal.reshape(-1, goal.shape[-1])) -
+                              self.features(state.reshape(-1, state.shape[-1])))
+        return z[0] if single else z
+
+    def save(self, directory) -> None:
+        """FBModel's files, with ``"model_class": "hilp"`` in model.json so loaders can dispatch."""
+        from fbperl.rundir import atomic_write_json
+
+        super().save(directory)
+        atomic_write_json(Path(directory) / MODEL_JSON,
+                          {"format": 1, "model_class": "hilp", "spec": self.spec.to_dict()})
+
+    @classmethod
+    def load(cls, directory, device: str | torch.device = "cpu") -> "HILPModel":
+        path = Path(directory) / MODEL_JSON
+        if path.is_file() and json.loads(path.read_text()).get("model_class") != "hilp":
+            raise CheckpointError(f"{directory} holds an FB model, not a HILP one")
+        return super().load(directory, device=device)
+
+
+class HILPAgent:
+    """phi (two value heads + targets), latent critic (+ target), actor, optimisers and the update."""
+
+    def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
+                 device: str | torch.device = "cpu"):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        a = cfg.agent
+        torch.manual_seed(cfg.train.seed)
+        spec = ModelSpec(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads,
+                         discrete=discrete, arch=copy.deepcopy(cfg.arch),
+                         discrete_policy=a.discrete_policy, softmax_temperature=a.softmax_temperature)
+        self.model = HILPModel(spec)
+        self.phi2 = build_phi(spec)  # second value head: V = mean of the two, target = their min
+        if a.weight_init:
+            init_weights(self.model)
+            init_weights(self.phi2)
+        self.model.to(self.device)
+        self.phi2.to(self.device)
+        self.target_phi1, self.target_phi2 = _frozen_copy(self.model.phi), _frozen_copy(self.phi2)
+        self.target_forward = _frozen_copy(self.model.forward_map)
+        opt = torch.optim.AdamW if a.optimizer == "adamw" else torch.optim.Adam
+        extra = {"weight_decay": a.weight_decay} if a.optimizer == "adamw" else {}
+        phi_params = list(self.model.phi.parameters()) + list(self.phi2.parameters())
+        self.phi_optimizer = opt(phi_params, lr=PHI_LR_COEF * a.lr, **extra)
+        self.critic_optimizer = opt(self.model.forward_map.parameters(), lr=a.lr, **extra)
+        self.actor_optimizer = opt(self.model.actor.parameters(), lr=a.lr_actor, **extra) if self.model.actor else None
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(cfg.train.seed + 1)
+        self.step = 0
+
+    # -- z and goals ----------------------------------------------------------------------------
+    def sample_z(self, batch: Batch) -> torch.Tensor:
+        """Gaussian z, or the whitened phi(s') - phi(s) of a random batch transition (HILP's z mixing)."""
+        b, a = len(batch), self.cfg.agent
+        gaussian = sample_gaussian_z(b, a.z_dim, self.generator, self.device)
+        if a.mix_ratio == 0:
+            return gaussian
+        perm = torch.randperm(b, generator=self.generator, device=self.device)
+        with torch.no_grad():
+            diff = self.model.phi(batch.next_obs[perm]) - self.model.phi(batch.obs[perm])
+            inv_cov = torch.linalg.pinv(diff.T @ diff / b)
+            feature_z = project_to_sphere(diff @ inv_cov)
+        return mix_z(gaussian, feature_z, a.mix_ratio, self.generator)
+
+    def sample_goals(self, batch: Batch) -> torch.Tensor:
+        """Future state of the trajectory (``future_obs`` if the batch has it, else s') or a random state."""
+        future = getattr(batch, "future_obs", None)
+        trajectory_goal = batch.next_obs if future is None else future
+        b = len(batch)
+        perm = torch.randperm(b, generator=self.generator, device=self.device)
+        use_random = torch.rand(b, 1, generator=self.generator, device=self.device) < P_RANDOM_GOAL
+        return torch.where(use_random, batch.obs[perm], trajectory_goal)
+
+    # -- update ---------------------------------------------------------------------------------
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One update of the critic, phi and the actor; returns named scalar metrics (device tensors)."""
+        z = self.sample_z(batch)
+        metrics = self._update_critic(batch, z)
+        metrics.update(self._update_phi(batch))
+        if self.model.actor is not None:
+            metrics.update(self._update_actor(batch.obs, z))
+        self._update_targets()
+        metrics["lr"] = torch.tensor(self.critic_optimizer.param_groups[0]["lr"])
+        self.step += 1
+        return metrics
+
+    def _update_phi(self, batch: Batch) -> dict[str, torch.Tensor]:
+        gamma = self.cfg.agent.discount
+        goals = self.sample_goals(batch)
+        reached = ((batch.obs - goals).norm(dim=-1) < GOAL_REACHED_EPS).float()
+        reward, mask = reached - 1.0, 1.0 - reached
+        with torch.no_grad():
+            phi_goal = (self.target_phi1(goals), self.target_phi2(goals))
+            next_v = [hilbert_value(net(batch.next_obs), g) for net, g in zip((self.target_phi1, self.target_phi2), phi_goal)]
+            v_target = [hilbert_value(net(batch.obs), g) for net, g in zip((self.target_phi1, self.target_phi2), phi_goal)]
+            advantage = reward + gamma * mask * torch.minimum(*next_v) - 0.5 * (v_target[0] + v_target[1])
+            q = [reward + gamma * mask * v for v in next_v]
+        v = [hilbert_value(net(batch.obs), net(goals)) for net in (self.model.phi, self.phi2)]
+        loss = sum(hilbert_value_loss(advantage, qi - vi, self.cfg.agent.expectile) for qi, vi in zip(q, v))
+        self.phi_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.phi_optimizer.step()
+        return {"phi_value_loss": loss.detach(), "phi_v": (0.5 * (v[0] + v[1])).detach().mean(),
+                "phi_advantage": advantage.mean(), "phi_goal_reached": reached.mean()}
+
+    def _discount(self, batch: Batch) -> torch.Tensor:
+        gamma = self.cfg.agent.discount
+        if batch.discount is None:
+            return torch.full((len(batch),), gamma, device=self.device)
+        return gamma * batch.discount.reshape(-1)
+
+    def _target_forward(self, next_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """F^-(s', a', z) of the head with the smaller Q (TD3 min), a' smoothed actor action or greedy: (b, d)."""
+        if self.model.spec.discrete:
+            b, n = next_obs.shape[0], self.model.spec.action_dim
+            actions = torch.eye(n, device=self.device).repeat(b, 1)
+            f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
+            f = f.view(f.shape[0], b, n, -1)  # (heads, b, n, d)
+            q = (f * z[None, :, None, :]).sum(-1)  # (heads, b, n)
+            best = q.min(0).values.argmax(-1)  # greedy on the min over heads
+            f = f[:, torch.arange(b, device=self.device), best]  # (heads, b, d)
+        else:
+            a = self.cfg.agent
+            next_action = self.model.actor(next_obs, z)
+            noise = torch.randn(next_action.shape, generator=self.generator, device=self.device)
+            next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
+            f = self.target_forward(next_obs, next_action, z)
+        head = (f * z).sum(-1).argmin(0)  # (b,)
+        return f[head, torch.arange(f.shape[1], device=self.device)]
+
+    def _update_critic(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
+        with torch.no_grad():
+            phi_diff = self.model.phi(batch.next_obs) - self.model.phi(batch.obs)
+            target_f = phi_diff + self._discount(batch)[:, None] * self._target_forward(batch.next_obs, z)
+            reward = (phi_diff * z).sum(-1)
+        forward = self.model.forward_values(batch.obs, batch.action, z)  # (heads, b, d)
+        q = (forward * z).sum(-1)
+        loss = successor_feature_loss(forward, target_f)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_optimizer.step()
+        return {"critic_loss": loss.detach(), "q": q.detach().mean(), "intrinsic_reward": reward.mean(),
+                "fz_abs_max": q.detach().abs().max()}
+
+    def _update_actor(self, obs: torch.Tensor, z: torch.Tensor) -> dict[str, torch.Tensor]:
+        q = (self.model.forward_map(obs, self.model.actor(obs, z), z) * z).sum(-1).min(0).values
+        loss = losses.actor_loss(q)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_optimizer.step()
+        return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
+
+    @torch.no_grad()
+    def _update_targets(self) -> None:
+        pairs = [(self.model.forward_map, self.target_forward, self.cfg.agent.polyak),
+                 (self.model.phi, self.target_phi1, PHI_POLYAK), (self.phi2, self.target_phi2, PHI_POLYAK)]
+        for online, target, rate in pairs:
+            torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), rate)
+
+    # -- persistence ----------------------------------------------------------------------------
+    _MODULES = ("phi2", "target_phi1", "target_phi2", "target_forward")
+    _OPTIMIZERS = ("phi_optimizer", "critic_optimizer", "actor_optimizer")
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue training exactly."""
+        state = {"model": self.model.state_dict(), "generator": self.generator.get_state(), "step": self.step}
+        for name in self._MODULES + self._OPTIMIZERS:
+            if getattr(self, name) is not None:
+                state[name] = getattr(self, name).state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        for name in self._MODULES + self._OPTIMIZERS:
+            if getattr(self, name) is not None:
+                getattr(self, name).load_state_dict(state[name])
+        self.generator.set_state(state["generator"])
+        self.step = state["step"]
+
+    def parameters_vector(self) -> torch.Tensor:
+        """All trainable parameters flattened (for determinism and resume tests)."""
+        return torch.cat([p.detach().reshape(-1).cpu() for m in (self.model, self.phi2) for p in m.parameters()])
+
+
+def _frozen_copy(module: nn.Module) -> nn.Module:
+    target = copy.deepcopy(module)
+    for p in target.parameters():
+        p.requires_grad_(False)
+    return target
