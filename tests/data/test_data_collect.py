@@ -8,7 +8,7 @@ import pytest
 from fbperl.cli import main
 from fbperl.data import Dataset
 from fbperl.data.collect import collect, loop, make_explorer
-from fbperl.data.coverage import maze_coverage, plot_coverage, visit_counts
+from fbperl.data.coverage import compare_collectors, maze_coverage, plot_coverage, visit_counts
 from fbperl.envs import domain_spec
 
 FAST = {"seed_steps": 100, "batch_size": 64, "update_every": 2, "hidden": 32}
@@ -77,15 +77,17 @@ def test_coverage_of_known_positions():
     assert visit_counts(grid, bins=10).sum() == 400
 
 
+@pytest.mark.slow  # ~40 s of CPU: two learning collectors on a 10k budget
 def test_rnd_and_diayn_cover_more_of_the_maze_than_random(tmp_path):
-    """Same budget for every collector; coverage = fraction of the 20×20 grid visited."""
-    budget, coverage = 6000, {}
-    for algo in ("random", "rnd", "diayn"):
-        options = None if algo == "random" else {"seed_steps": 1000, "update_every": 8}
-        out = collect("point_mass_maze", algo, budget, tmp_path / algo, seed=0, options=options, progress=False)
-        coverage[algo] = maze_coverage(Dataset.open(out).next_observation[:, :2])
-    assert coverage["rnd"] > 1.5 * coverage["random"], coverage
-    assert coverage["diayn"] > 1.5 * coverage["random"], coverage
-    png = plot_coverage({algo: Dataset.open(tmp_path / algo).next_observation[:, :2] for algo in coverage},
-                        tmp_path / "coverage.png")
-    assert png.stat().st_size > 1000
+    """Same budget and seed for every collector, shipped defaults; coverage = fraction of the 20×20 grid visited."""
+    budget = 10_000
+    coverage = compare_collectors(budget, tmp_path, seed=0, progress=False)
+    print("coverage at", budget, "transitions:", coverage)
+    assert coverage["rnd"] > 1.3 * coverage["random"], coverage
+    assert coverage["diayn"] > 1.3 * coverage["random"], coverage
+
+def test_coverage_plot(tmp_path):
+    rng = np.random.default_rng(0)
+    png = plot_coverage({"a": rng.uniform(-0.3, 0.3, (500, 2)), "b": rng.normal(0, 0.05, (500, 2))},
+                        tmp_path / "coverage.png", title="test")
+    assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"

@@ -199,3 +199,11 @@ def test_sampler_on_a_subset_only_sees_its_rows(dataset_path):
     sampler = TransitionSampler(subset, batch_size=256, seed=0)
     allowed = {tuple(row) for row in ds.observation[subset.index]}
     assert {tuple(row) for row in sampler.sample().obs.numpy()} <= allowed
+
+
+def test_resume_of_a_run_killed_before_its_first_episode_starts_fresh(tmp_path):
+    (tmp_path / "ds.partial").mkdir()  # what a kill during the first episode leaves
+    with DatasetWriter(tmp_path / "ds", "point_mass_maze", resume=True, keep_partial=True) as writer:
+        assert writer.transitions == 0
+        writer.add_episode(**next(episodes()))
+    assert len(Dataset.open(tmp_path / "ds", verify=True)) == 10

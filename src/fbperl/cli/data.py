@@ -9,6 +9,9 @@ from pathlib import Path
 from fbperl.errors import ConfigError
 
 
+VERIFIED = "OK: every array matches its sha256, all values finite"
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("data", help="collect, import, relabel and inspect datasets")
     commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
@@ -133,7 +136,7 @@ def _info(args) -> int:
         f"versions     mujoco {versions.get('mujoco', '?')}, dm_control {versions.get('dm_control', '?')}, "
         f"numpy {versions.get('numpy', '?')}",
         f"checksum     {dataset.checksum}",
-        f"verified     {'OK: every array matches its sha256, all values finite' if args.verify else 'no (pass --verify)'}",
+        f"verified     {VERIFIED if args.verify else 'no (pass --verify)'}",
     ]
     print("\n".join(lines))
     return 0

@@ -56,3 +56,46 @@ def _draw_walls(ax) -> None:
     ax.plot([*ARENA, ARENA[1], ARENA[0], ARENA[0]], [ARENA[0], ARENA[0], ARENA[1], ARENA[1], ARENA[0]], "k-", lw=2)
     ax.plot([-half, half], [0, 0], "k-", lw=2)
     ax.plot([0, 0], [-half, half], "k-", lw=2)
+
+
+def compare_collectors(transitions: int, out_dir: str | Path, seed: int = 0, algos=("random", "rnd", "diayn"),
+                       progress: bool | None = None) -> dict[str, float]:
+    """Collect ``transitions`` on the maze with each collector (same budget, same seed); coverage of each."""
+    from fbperl.data.collect import collect
+    from fbperl.data.dataset import Dataset
+
+    out_dir = Path(out_dir)
+    coverage = {}
+    for algo in algos:
+        path = out_dir / f"maze-{algo}-{transitions}"
+        if not path.exists():
+            collect("point_mass_maze", algo, transitions, path, seed=seed, progress=progress)
+        coverage[algo] = maze_coverage(Dataset.open(path).next_observation[:, :2])
+    return coverage
+
+
+def main(argv: list[str] | None = None) -> None:
+    """python -m fbperl.data.coverage --transitions 50000 --out docs/img/maze_coverage.png"""
+    import argparse
+    import tempfile
+    import time
+
+    from fbperl.data.dataset import Dataset
+
+    parser = argparse.ArgumentParser(description="coverage of random vs RND vs DIAYN on the maze")
+    parser.add_argument("--transitions", type=int, default=50_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "fbperl-coverage")
+    parser.add_argument("--out", type=Path, default=Path("docs/img/maze_coverage.png"))
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    coverage = compare_collectors(args.transitions, args.data, args.seed)
+    positions = {algo: Dataset.open(args.data / f"maze-{algo}-{args.transitions}").next_observation[:, :2]
+                 for algo in coverage}
+    plot_coverage(positions, args.out, title=f"point_mass_maze, {args.transitions:,} transitions per collector, "
+                                             f"seed {args.seed}: cells of a 20×20 grid visited")
+    print({algo: round(value, 4) for algo, value in coverage.items()}, f"{time.perf_counter() - start:.0f} s", args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -23,7 +23,8 @@ from fbperl.errors import DatasetError
 from fbperl.rundir import atomic_write_json
 
 SMALL_DATASET = 50_000  # below this many rows a process pool costs more than it saves
-_WORKER_DATASETS: dict[str, Dataset] = {}
+_WORKER_DATASETS: dict[tuple[str, str], Dataset] = {}
+_TASK_ENVS: dict[tuple[str, str], object] = {}
 
 
 def default_workers(n_rows: int) -> int:
@@ -31,21 +32,38 @@ def default_workers(n_rows: int) -> int:
 
 
 def chunk_bounds(n_rows: int, workers: int, chunk_size: int | None = None) -> list[tuple[int, int]]:
-    """Row ranges of about ``chunk_size`` (default: 8 chunks per worker, 1k–100k rows each)."""
-    size = chunk_size or int(np.clip(-(-n_rows // (8 * workers)), 1_000, 100_000))
+    """Row ranges of about ``chunk_size`` (default: 4 chunks per worker, 2k–200k rows each)."""
+    size = chunk_size or int(np.clip(-(-n_rows // (4 * workers)), 2_000, 200_000))
     return [(start, min(start + size, n_rows)) for start in range(0, n_rows, size)]
 
 
-def rewards_for_rows(path: str, domain: str, task: str, start: int, stop: int) -> tuple[int, np.ndarray]:
-    """(start, rewards of rows start..stop); runs in a worker, which keeps its memmaps open."""
-    from fbperl.envs import task_rewards
+def task_env(domain: str, task: str):
+    """One environment per (domain, task) and process, reused across chunks (building one costs ~0.1 s)."""
+    from fbperl.envs import make_env
 
-    dataset = _WORKER_DATASETS.get(path)
-    if dataset is None:
-        dataset = _WORKER_DATASETS[path] = Dataset.open(path)
+    key = (domain, task)
+    if key not in _TASK_ENVS:
+        _TASK_ENVS[key] = make_env(domain, task)
+    return _TASK_ENVS[key]
+
+
+def rewards_for_rows(dataset: Dataset, task: str, start: int, stop: int) -> np.ndarray:
+    """r_i = reward_task(physics_i, action_i) for rows start..stop (state set, control set, mj_forward)."""
+    env = task_env(dataset.domain, task)
     physics = np.asarray(dataset.physics[start:stop], dtype=np.float64)
     controls = np.asarray(dataset.action[start:stop], dtype=np.float64)
-    return start, np.asarray(task_rewards(domain, task, physics, controls), dtype=np.float32)
+    rewards = np.empty(stop - start, np.float32)
+    for i in range(stop - start):
+        rewards[i] = env.reward_at(physics[i], controls[i])
+    return rewards
+
+
+def _worker_rewards(path: str, checksum: str, task: str, start: int, stop: int) -> tuple[int, np.ndarray]:
+    """Pool job: a worker opens the dataset once (keyed by checksum, so a rewritten folder is reopened)."""
+    dataset = _WORKER_DATASETS.get((path, checksum))
+    if dataset is None:
+        dataset = _WORKER_DATASETS[(path, checksum)] = Dataset.open(path)
+    return start, rewards_for_rows(dataset, task, start, stop)
 
 
 def pool_context():
@@ -74,11 +92,11 @@ def compute_rewards(dataset: Dataset, tasks: list[str], workers: int, progress: 
     with bar:
         if workers <= 1:
             for task, start, stop in jobs:
-                out[task][start:stop] = rewards_for_rows(path, dataset.domain, task, start, stop)[1]
+                out[task][start:stop] = rewards_for_rows(dataset, task, start, stop)
                 bar.update(stop - start)
             return out
         with ProcessPoolExecutor(workers, mp_context=pool_context(), initializer=_init_worker) as pool:
-            futures = {pool.submit(rewards_for_rows, path, dataset.domain, task, start, stop): task
+            futures = {pool.submit(_worker_rewards, path, dataset.checksum, task, start, stop): task
                        for task, start, stop in jobs}
             for future in as_completed(futures):
                 start, rewards = future.result()

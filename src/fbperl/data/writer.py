@@ -87,8 +87,8 @@ class DatasetWriter:
                 return
             if not self.overwrite:
                 raise DatasetError(
-                    f"{self.partial}: left by an interrupted run; pass --resume to continue it "
-                    "or --overwrite to start again"
+                    f"{self.partial}: left by an interrupted run; pass --overwrite to start again "
+                    "(`data collect` can also --resume it)"
                 )
             shutil.rmtree(self.partial)
         if resume and self.out.exists() and not self.overwrite:
@@ -97,12 +97,17 @@ class DatasetWriter:
 
     def _reopen_partial(self) -> None:
         """Continue an interrupted write: drop any rows past the last complete episode."""
+        if not (self.partial / PROGRESS_JSON).exists():  # interrupted before its first episode
+            shutil.rmtree(self.partial)
+            self.partial.mkdir(parents=True)
+            return
         try:
             progress = json.loads((self.partial / PROGRESS_JSON).read_text())
         except (OSError, ValueError) as exc:
             raise DatasetError(f"{self.partial / PROGRESS_JSON}: cannot resume ({exc})") from None
-        if progress["domain"] != self.domain:
-            raise DatasetError(f"{self.partial}: was written for domain {progress['domain']!r}, not {self.domain!r}")
+        for key, value in (("domain", self.domain), ("collector", self.collector)):
+            if progress[key] != value:
+                raise DatasetError(f"{self.partial}: was written with {key} {progress[key]!r}, not {value!r}")
         self.transitions, self.episodes = progress["transitions"], progress["episodes"]
         self.reward_tasks = progress["reward_tasks"]
         for name, width in progress["widths"].items():

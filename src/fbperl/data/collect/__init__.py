@@ -10,7 +10,8 @@ or ``task``) is stored as a reward column, which is what relabelling is verified
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict
+import time
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +29,12 @@ COLLECTORS.register("diayn", "fbperl.data.collect.diayn:DIAYNExplorer", help="DI
 
 
 # Defaults per domain, applied before the user's options. The maze is the CPU demo domain:
-# small networks and a higher learning rate so a ~100k-step budget explores all four rooms.
+# small networks (measured: hidden 64 explores as well as 128 there, 40% faster), a faster
+# critic so that a 10k–50k-step budget already leaves the start room, and no effective clip of
+# RND's standardised input (statistics of the start room would clip every far room to one value).
 DOMAIN_OPTIONS: dict[str, dict[str, Any]] = {
-    "point_mass_maze": {"hidden": 128, "batch_size": 256, "update_every": 4, "lr": 1e-3, "actor_lr": 1e-4,
-                        "model_lr": 1e-3},
+    "point_mass_maze": {"hidden": 64, "batch_size": 128, "update_every": 4, "seed_steps": 1000,
+                        "lr": 1e-3, "actor_lr": 1e-4, "model_lr": 1e-3, "obs_clip": 100.0},
 }
 
 
@@ -51,7 +54,9 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
     if algo == "random":
         build_config(cls.Config, options, algo)  # rejects any option
         return cls(spec.obs_dim, spec.action_dim, seed)
-    config = build_config(cls.Config, {**DOMAIN_OPTIONS.get(domain, {}), **(options or {})}, algo)
+    valid = {f.name for f in fields(cls.Config)}
+    domain_defaults = {k: v for k, v in DOMAIN_OPTIONS.get(domain, {}).items() if k in valid}
+    config = build_config(cls.Config, {**domain_defaults, **(options or {})}, algo)
     return cls(spec.obs_dim, spec.action_dim, seed, config)
 
 
@@ -85,8 +90,12 @@ def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int
         if writer.transitions >= transitions:
             log.info("%s already holds %d transitions", writer.partial, writer.transitions)
         plan = EpisodePlan(transitions - writer.transitions, episode_length, start_index=writer.episodes)
+        already, started = writer.transitions, time.perf_counter()
         try:
             run_collection(domain, task, seed, explorer, writer, plan, n_envs=n_envs, progress=progress)
+            seconds = time.perf_counter() - started
+            rate = (transitions - already) / max(seconds, 1e-9)
+            writer.extra_meta["collection"].update(seconds=round(seconds, 2), transitions_per_second=round(rate, 1))
         except KeyboardInterrupt:
             log.warning("interrupted: %d complete transitions kept in %s; rerun with --resume to continue",
                         writer.transitions, writer.partial)

@@ -47,9 +47,11 @@ class EnsembleMLP(nn.Module):
 
     def forward(self, x: torch.Tensor, frozen: bool = False) -> torch.Tensor:
         """``frozen``: use detached parameters (gradients flow to the input only)."""
-        w = [p.detach() if frozen else p for p in self.weights]
-        b = [p.detach() if frozen else p for p in self.biases]
-        norm_w, norm_b = (self.norm_weight.detach(), self.norm_bias.detach()) if frozen else (self.norm_weight, self.norm_bias)
+        def use(p: torch.Tensor) -> torch.Tensor:
+            return p.detach() if frozen else p
+
+        w, b = [use(p) for p in self.weights], [use(p) for p in self.biases]
+        norm_w, norm_b = use(self.norm_weight), use(self.norm_bias)
         if x.dim() == 2:
             x = x.expand(self.members, *x.shape)
         x = torch.baddbmm(b[0], x, w[0])
@@ -118,6 +120,7 @@ class LearnerConfig:
     target_noise: float = 0.2
     target_noise_clip: float = 0.3
     actor_every: int = 2  # TD3's delayed policy (and target) updates
+    pre_tanh_penalty: float = 0.0
 
 
 class TD3Learner(nn.Module):
@@ -156,7 +159,7 @@ class TD3Learner(nn.Module):
     def losses(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
                next_obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Critic loss Σ_k mean (Q_k(s,a) − y)², y = r + γ min_k Q_k⁻(s', π(s') + ε̃); actor loss
-        −mean min_k Q_k(s, π(s)) every ``actor_every`` calls (None otherwise)."""
+        −mean min_k Q_k(s, tanh(u(s))) + λ·mean u(s)² every ``actor_every`` calls (None otherwise)."""
         cfg = self.config
         with torch.no_grad():
             noise = (torch.randn_like(action) * cfg.target_noise).clamp(-cfg.target_noise_clip, cfg.target_noise_clip)
@@ -167,7 +170,11 @@ class TD3Learner(nn.Module):
         self.steps += 1
         if self.steps % cfg.actor_every:
             return critic_loss, None
-        actor_loss = -self.q_values(self.critics, obs, self.policy(obs), frozen=True).min(0).values.mean()
+        pre_tanh = self.actor(obs)
+        q = self.q_values(self.critics, obs, torch.tanh(pre_tanh), frozen=True).min(0).values
+        # A small penalty on the pre-tanh action keeps the actor out of tanh's flat tails, where a
+        # policy stuck on a constant ±1 action (pinned against a wall) would get no gradient.
+        actor_loss = -q.mean() + cfg.pre_tanh_penalty * pre_tanh.pow(2).mean()
         return critic_loss, actor_loss
 
     @torch.no_grad()

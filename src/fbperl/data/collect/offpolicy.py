@@ -25,6 +25,7 @@ class OffPolicyConfig:
     replay_capacity: int = 1_000_000
     discount: float = 0.99
     explore_std: float = 0.2
+    pre_tanh_penalty: float = 0.01  # λ of the actor's λ·mean(u²) on its pre-tanh output u
 
 
 class OffPolicyExplorer(Explorer):
@@ -33,7 +34,8 @@ class OffPolicyExplorer(Explorer):
     def __init__(self, obs_dim: int, action_dim: int, seed: int, config: OffPolicyConfig, extra_input: int = 0):
         super().__init__(obs_dim, action_dim, seed, config)
         torch.manual_seed(seed)
-        learner_config = LearnerConfig(hidden=config.hidden, discount=config.discount, explore_std=config.explore_std)
+        learner_config = LearnerConfig(hidden=config.hidden, discount=config.discount, explore_std=config.explore_std,
+                                       pre_tanh_penalty=config.pre_tanh_penalty)
         self.learner = TD3Learner(obs_dim + extra_input, action_dim, learner_config)
         self.replay = Replay(obs_dim, action_dim, config.replay_capacity)
         # Inputs are standardised by running statistics of the replay: maze positions span ±0.3,

@@ -18,6 +18,7 @@ from fbperl.data.collect.offpolicy import OffPolicyConfig, OffPolicyExplorer
 @dataclass
 class RNDConfig(OffPolicyConfig):
     rep_dim: int = 64
+    obs_clip: float = 5.0  # clip of the standardised input (the RND paper's 5 suits pixels, not positions)
     scale: float = 1.0  # multiplies the normalised novelty
 
 
@@ -33,7 +34,7 @@ class RNDExplorer(OffPolicyExplorer):
 
     def novelty(self, next_obs: torch.Tensor) -> torch.Tensor:
         """Per-row prediction error ‖f̂(ŝ') − f(ŝ')‖² / rep_dim (differentiable in f̂)."""
-        normalised = self.normalise(next_obs, clip=5.0)
+        normalised = self.normalise(next_obs, clip=self.config.obs_clip)
         return (self.predictor(normalised) - self.target(normalised)).pow(2).mean(-1)
 
     def reward_model_parameters(self) -> list[torch.nn.Parameter]:
