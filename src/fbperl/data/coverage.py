@@ -75,7 +75,7 @@ def compare_collectors(transitions: int, out_dir: str | Path, seed: int = 0, alg
 
 
 def main(argv: list[str] | None = None) -> None:
-    """python -m fbperl.data.coverage --transitions 50000 --out docs/img/maze_coverage.png"""
+    """python -m fbperl.data.coverage --transitions 100000 --out docs/img/maze_coverage.png"""
     import argparse
     import tempfile
     import time

@@ -25,7 +25,7 @@ class OffPolicyConfig:
     replay_capacity: int = 1_000_000
     discount: float = 0.99
     explore_std: float = 0.2
-    pre_tanh_penalty: float = 0.01  # λ of the actor's λ·mean(u²) on its pre-tanh output u
+    pre_tanh_penalty: float = 0.0  # λ of the actor's λ·mean(u²) on its pre-tanh output u
 
 
 class OffPolicyExplorer(Explorer):

@@ -20,6 +20,9 @@ class RNDConfig(OffPolicyConfig):
     rep_dim: int = 64
     obs_clip: float = 5.0  # clip of the standardised input (the RND paper's 5 suits pixels, not positions)
     scale: float = 1.0  # multiplies the normalised novelty
+    # RND's single actor otherwise settles on a constant saturated action (measured on the maze:
+    # 26% coverage after 100k steps without, 42% after 30k with); DIAYN's skills do not need it.
+    pre_tanh_penalty: float = 0.01
 
 
 class RNDExplorer(OffPolicyExplorer):
