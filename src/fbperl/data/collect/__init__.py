@@ -78,7 +78,25 @@ def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int
         raise ConfigError(f"--episode-length must be in 1..{spec.episode_length} for {domain}, got {episode_length}")
     if transitions <= 0:
         raise ConfigError(f"--transitions must be positive, got {transitions}")
+    threads_before = torch.get_num_threads()
     torch.set_num_threads(threads or 1)  # tiny networks: one thread beats the sync cost of more
+    try:
+        with torch.random.fork_rng(devices=[]):  # the caller's torch RNG state is left as it was
+            _collect_into(domain, algo, transitions, out, seed=seed, episode_length=episode_length, task=task,
+                          resume=resume, overwrite=overwrite, n_envs=n_envs, options=options, progress=progress,
+                          command=command)
+    finally:
+        torch.set_num_threads(threads_before)
+    return Path(out)
+
+
+def _collect_into(domain: str, algo: str, transitions: int, out: str | Path, *, seed: int, episode_length: int,
+                  task: str, resume: bool, overwrite: bool, n_envs: int, options: dict[str, Any] | None,
+                  progress: bool | None, command: str | None) -> None:
+    """The body of ``collect`` once its arguments are checked: explorer, writer, loop."""
+    from fbperl.envs import domain_spec
+
+    spec = domain_spec(domain)
     explorer = make_explorer(algo, domain, seed, options)
     collection = {"algo": algo, "seed": seed, "episode_length": episode_length, "task": task,
                   "n_envs": n_envs, "target_transitions": transitions,
@@ -100,5 +118,3 @@ def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int
             log.warning("interrupted: %d complete transitions kept in %s; rerun with --resume to continue",
                         writer.transitions, writer.partial)
             raise
-    return Path(out)
-
