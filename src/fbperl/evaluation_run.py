@@ -43,7 +43,9 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
 
 
 def _load_saved(directory: Path, cfg, device: str):
-    from fbperl.agents.registry import AGENTS
+    from fbperl.agents.registry import AGENTS, _load_extra_agents
+
+    _load_extra_agents()
 
     if AGENTS.get(cfg.agent_name).agent_class == "hilp":
         from fbperl.agents.hilp import HILPModel

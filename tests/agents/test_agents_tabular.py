@@ -29,9 +29,9 @@ Tolerances, per agent: (max measure error, min mean value, min single value), wi
   the critic's here (HILP's 5x multiplier [hilp_zsrl lr_coef] at the harness's 10x larger lr makes phi,
   and so every intrinsic reward, drift faster than the critic can follow).
 
-``vcfb`` and ``hilp`` run in the default suite; the rest are ``slow``. Cost per agent, one thread: about
-1 min CPU for the MLP agents and HILP, 2-3 min with a transformer (fbperl+cql 98 s, fbperl-light 58 s);
-the whole slow set is ~15 min of CPU, so run it with ``-m slow`` when touching these agents.
+``vcfb`` and ``hilp`` run in the default suite (26 s and 28 s on a quiet core); the rest are ``slow``
+(the MLP agents cost about as much, transformer ones 2-4x: the whole slow set is ~10 min), so run
+``pytest tests/agents -m slow`` when touching these agents.
 """
 
 from __future__ import annotations

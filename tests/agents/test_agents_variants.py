@@ -57,7 +57,8 @@ def test_presets_map_onto_fb_as_documented():
     assert (cfg("fb+btransformer").arch.f_arch, cfg("fb+btransformer").arch.b_arch) == ("mlp", "transformer")
     assert cfg("fb+btransformer").arch.b_hidden_dim == light.arch.b_hidden_dim
     assert (cfg("fb+singleq").agent.q_heads, cfg("fb+singleq").agent.conservative) == (1, "none")
-    assert (cfg("fb+singleq+conservative").agent.q_heads, cfg("fb+singleq+conservative").agent.conservative) == (1, "value")
+    singleq_conservative = cfg("fb+singleq+conservative").agent
+    assert (singleq_conservative.q_heads, singleq_conservative.conservative) == (1, "value")
     assert cfg("fb+singleq").arch == fb.arch
     assert cfg("fbperl+cql").agent.conservative == "value" and cfg("fbperl+cql").arch == light.arch
     for name in ("fbperl+iql", "fbperl+sql", "fbperl+eql"):

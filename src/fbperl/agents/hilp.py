@@ -51,7 +51,8 @@ from fbperl import losses
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.errors import CheckpointError, FbperlError
-from fbperl.model import MODEL_JSON, FBModel, ModelSpec, _as_tensor, build_actor, build_forward, mix_z, sample_gaussian_z
+from fbperl.model import (MODEL_JSON, FBModel, ModelSpec, _as_tensor, build_actor, build_forward, mix_z,
+                          sample_gaussian_z)
 from fbperl.nets.init import init_weights
 from fbperl.nets.mlp import mlp, project_to_sphere
 
@@ -229,9 +230,10 @@ class HILPAgent:
         reached = ((batch.obs - goals).norm(dim=-1) < GOAL_REACHED_EPS).float()
         reward, mask = reached - 1.0, 1.0 - reached
         with torch.no_grad():
-            phi_goal = (self.target_phi1(goals), self.target_phi2(goals))
-            next_v = [hilbert_value(net(batch.next_obs), g) for net, g in zip((self.target_phi1, self.target_phi2), phi_goal)]
-            v_target = [hilbert_value(net(batch.obs), g) for net, g in zip((self.target_phi1, self.target_phi2), phi_goal)]
+            targets = (self.target_phi1, self.target_phi2)
+            phi_goal = [net(goals) for net in targets]
+            next_v = [hilbert_value(net(batch.next_obs), g) for net, g in zip(targets, phi_goal)]
+            v_target = [hilbert_value(net(batch.obs), g) for net, g in zip(targets, phi_goal)]
             advantage = reward + gamma * mask * torch.minimum(*next_v) - 0.5 * (v_target[0] + v_target[1])
             q = [reward + gamma * mask * v for v in next_v]
         v = [hilbert_value(net(batch.obs), net(goals)) for net in (self.model.phi, self.phi2)]
