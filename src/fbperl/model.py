@@ -9,6 +9,7 @@ Usable on its own::
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 from dataclasses import dataclass
@@ -43,6 +44,14 @@ class ModelSpec:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    @classmethod
+    def from_config(cls, cfg, obs_dim: int, action_dim: int, discrete: bool) -> "ModelSpec":
+        """The spec an agent's config implies for a domain's dimensions."""
+        a = cfg.agent
+        return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
+                   arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
+                   softmax_temperature=a.softmax_temperature)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":

@@ -36,9 +36,7 @@ class FBAgent:
         self.device = torch.device(device)
         a = cfg.agent
         torch.manual_seed(cfg.train.seed)
-        spec = ModelSpec(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads,
-                         discrete=discrete, arch=copy.deepcopy(cfg.arch),
-                         discrete_policy=a.discrete_policy, softmax_temperature=a.softmax_temperature)
+        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete)
         self.model = FBModel(spec)
         self.in_sample_value = (
             OutOfSampleValue(obs_dim, a.z_dim, cfg.arch.o_hidden_dim, cfg.arch.o_layers) if a.o_network else None

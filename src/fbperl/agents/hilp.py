@@ -166,9 +166,7 @@ class HILPAgent:
         self.device = torch.device(device)
         a = cfg.agent
         torch.manual_seed(cfg.train.seed)
-        spec = ModelSpec(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads,
-                         discrete=discrete, arch=copy.deepcopy(cfg.arch),
-                         discrete_policy=a.discrete_policy, softmax_temperature=a.softmax_temperature)
+        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete)
         self.model = HILPModel(spec)
         self.phi2 = build_phi(spec)  # second value head: V = mean of the two, target = their min
         if a.weight_init:
