@@ -1,13 +1,14 @@
 """Sampling 512-transition batches from a big memory-mapped dataset, without reading it into RAM.
 
-    python benchmarks/dataset_sampling.py [--transitions 10_000_000] [--dir /tmp] [--batches 2000] [--keep]
+    python benchmarks/dataset_sampling.py [--quick] [--transitions 10_000_000] [--dir /tmp] [--batches 2000] [--keep]
 
 Writes a synthetic quadruped-sized dataset (obs 78, action 12, physics 57: ~11 GB at 10M rows)
 to DIR, evicts it from the page cache, then times TransitionSampler.sample() cold (first
 batches read from disk) and warm, the resident-memory growth of this process, and — in the
 same run — the ratio against a naive per-transition Python loop over the same memmaps, and the
 time ``np.load`` needs to read just the observation array (when that fits in RAM).
-The dataset is deleted at the end unless --keep.
+The dataset is deleted at the end unless --keep. ``--quick``: 200,000 transitions (~0.2 GiB: small
+enough that the sampler copies the columns into memory instead of reading the memmaps) and 500 batches.
 """
 
 from __future__ import annotations
@@ -70,12 +71,15 @@ def fresh(path: Path, args) -> tuple[Dataset, TransitionSampler]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--transitions", type=int, default=10_000_000)
+    parser.add_argument("--quick", action="store_true", help="200,000 transitions, 500 batches")
+    parser.add_argument("--transitions", type=int, default=None, help="default 10,000,000 (200,000 with --quick)")
     parser.add_argument("--dir", type=Path, default=Path(tempfile.gettempdir()))
     parser.add_argument("--batch-size", type=int, default=512)
-    parser.add_argument("--batches", type=int, default=2000)
+    parser.add_argument("--batches", type=int, default=None, help="default 2000 (500 with --quick)")
     parser.add_argument("--keep", action="store_true")
     args = parser.parse_args()
+    args.transitions = args.transitions or (200_000 if args.quick else 10_000_000)
+    args.batches = args.batches or (500 if args.quick else 2000)
 
     path = args.dir / f"fbperl-sampling-bench-{args.transitions}"
     if not path.exists():

@@ -1,11 +1,12 @@
 """Relabelling throughput: one process vs a pool of worker processes, measured in one run.
 
-    python benchmarks/relabel.py [--domain walker] [--task walk] [--transitions 40000] [--workers N]
+    python benchmarks/relabel.py [--quick] [--domain walker] [--task walk] [--transitions 40000] [--workers N]
 
 Collects a random dataset of the domain (not timed), then computes the task's reward column
 twice — in this process, and over ``--workers`` spawned processes (default: all CPUs) — and
 prints states/s of each and their ratio. Pool start-up (spawning, importing MuJoCo) is inside
-the timed region: it is what a user waits for. The columns must be identical.
+the timed region: it is what a user waits for. The columns must be identical. ``--quick``: 10,000
+transitions (pool start-up then weighs more, so the ratio is a lower bound).
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--domain", default="walker")
     parser.add_argument("--task", default="walk")
-    parser.add_argument("--transitions", type=int, default=40_000)
+    parser.add_argument("--quick", action="store_true", help="10,000 transitions")
+    parser.add_argument("--transitions", type=int, default=None, help="default 40,000 (10,000 with --quick)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
+    args.transitions = args.transitions or (10_000 if args.quick else 40_000)
 
     from fbperl.data.collect import collect  # imports torch: kept out of the workers' imports
 

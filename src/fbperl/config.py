@@ -51,6 +51,7 @@ class AgentConfig:
     expectile: float = 0.7  # tau of the expectile loss for O ("regularization tau")
     o_orthogonal_coef: float = 0.0  # >0: also regress O orthogonal to z on F (0 = SPEC/thesis L_O)
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
+    b_reg_ridge: float = 0.0  # >0: ridge on (1/b) B^T B before its inverse (0 = SPEC; for z_dim > distinct states)
     discrete_policy: Literal["argmax", "softmax"] = "argmax"  # discrete actions only
     softmax_temperature: float = 0.1
     # conservative FB (VC-FB / MC-FB, Jeen et al.); "none" for every FB-PERL agent
@@ -137,12 +138,18 @@ class Config:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Config":
         """Rebuild a resolved config (as written by :meth:`to_dict`), validating every key."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a resolved config must be a mapping of sections, not {type(data).__name__}")
         cfg = cls(agent_name=data.get("agent_name", "fbperl-light"), net=data.get("net", "thesis"))
+        if not isinstance(cfg.agent_name, str) or cfg.net not in NET_PRESETS:
+            raise ConfigError(f"agent_name {cfg.agent_name!r} / net {cfg.net!r}: not an agent name and size preset")
         for section, values in data.items():
             if section in ("agent_name", "net"):
                 continue
             if section not in SECTIONS:
                 raise UnknownNameError("config section", section, list(SECTIONS) + ["agent_name", "net"])
+            if not isinstance(values, dict | None):
+                raise ConfigError(f"config section {section!r} must hold a mapping of keys to values, not {values!r}")
             for key, value in (values or {}).items():
                 _set_field(cfg, section, key, value)
         validate(cfg)
@@ -206,13 +213,16 @@ def coerce_value(key: str, annotation, value: Any) -> Any:
     if annotation is float:
         if isinstance(value, bool):
             raise ConfigError(f"{key}={value!r} is not a number")
+        number = None
         if isinstance(value, (int, float)):
-            return float(value)
-        if isinstance(value, str):
+            number = float(value)
+        elif isinstance(value, str):
             try:
-                return float(value)
+                number = float(value)
             except ValueError:
                 pass
+        if number is not None and number == number:  # NaN is never a valid setting
+            return number
         raise ConfigError(f"{key}={value!r} is not a number")
     if annotation is str:
         if isinstance(value, str):
@@ -257,7 +267,7 @@ def min_width(z_dim: int) -> int:
 
 def apply_net_preset(cfg: Config, name: str) -> None:
     """Scale every width of the agent's thesis-size networks by the preset's divisor."""
-    if name not in _NET_WIDTH_DIVISOR:
+    if not isinstance(name, str) or name not in _NET_WIDTH_DIVISOR:
         raise UnknownNameError("net size preset", str(name), NET_PRESETS)
     old, new = _NET_WIDTH_DIVISOR[cfg.net], _NET_WIDTH_DIVISOR[name]
     for width in _WIDTH_FIELDS:
@@ -293,8 +303,14 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 def _flatten_yaml(data: dict[str, Any]) -> list[tuple[str, Any]]:
     items: list[tuple[str, Any]] = []
     for key, value in data.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"config key {key!r} is not a name")
         if key in SECTIONS and isinstance(value, dict):
             items.extend((f"{key}.{k}", v) for k, v in value.items())
+        elif key in SECTIONS:
+            raise ConfigError(f"config section {key!r} must hold a mapping of keys to values, not {value!r}")
+        elif isinstance(value, dict) and key not in FIELD_SECTION:
+            raise UnknownNameError("config section", key, SECTIONS)
         else:
             items.append((key, value))
     # the size preset first, so explicit widths in the same file win over it
@@ -354,3 +370,15 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{prefix}_hidden_dim={width} must be divisible by {prefix}_heads={heads}")
     if a.conservative != "none" and a.conservative_actions < 2:
         raise ConfigError("conservative_actions must be at least 2 (policy + uniform samples)")
+    if t.device == "cpu":
+        validate_for_device(t, "cpu")
+    if t.cuda_graphs and not t.compile:
+        raise ConfigError("cuda_graphs=true needs compile=true: the graphs are captured by torch.compile "
+                          "(mode=reduce-overhead); set compile=true too")
+
+
+def validate_for_device(t: TrainConfig, device_type: str) -> None:
+    """Checks of the speed switches that need the resolved device (``device=auto`` is known only at run time)."""
+    if t.cuda_graphs and device_type != "cuda":
+        raise ConfigError(f"cuda_graphs=true needs a CUDA device; this run's device is {device_type} "
+                          "(use cuda_graphs=false, or device=cuda on a machine with a GPU)")

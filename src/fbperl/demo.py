@@ -26,11 +26,18 @@ class DemoSettings:
     """Sized so the whole demo takes well under 10 minutes on 2 CPU cores."""
 
     transitions: int = 50_000
-    collector: str = "rnd"
+    # Uniform random actions from rest at uniform positions in all four rooms, 200-step episodes.
+    # Measured on this maze at 50k transitions: RND from the task's top-left start leaves 97% of its
+    # states in that room (three targets never seen); RND from anywhere covers the rooms but its
+    # near-deterministic actions teach F little about what an action does; on random actions from
+    # anywhere, `fb` (15k updates) held the top-left target (return 934; the map-aware controller: 945).
+    collector: str = "random"
+    start: str = "anywhere"
+    episode_length: int = 200
     agent: str = "fbperl-light"
-    steps: int = 3_000
+    steps: int = 6_000
     batch_size: int = 256
-    eval_every: int = 1_000
+    eval_every: int = 3_000
     eval_episodes: int = 10
     trajectories_per_task: int = 3
     z_states: int = 10_000
@@ -45,7 +52,7 @@ class DemoSettings:
                 f"scheduler_period={self.steps}", *self.extra_overrides]
 
 
-QUICK = DemoSettings(transitions=2_000, steps=60, batch_size=64, eval_every=30, eval_episodes=2,
+QUICK = DemoSettings(transitions=2_000, episode_length=100, steps=60, batch_size=64, eval_every=60, eval_episodes=2,
                      trajectories_per_task=1, z_states=500)
 
 
@@ -84,7 +91,8 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    data_path = _ensure_dataset(out_dir / "data" / f"maze-{settings.collector}-{settings.transitions}", settings, progress)
+    data_path = _ensure_dataset(out_dir / "data" / f"maze-{settings.collector}-{settings.start}-{settings.transitions}",
+                                settings, progress)
     cfg = resolve_config(settings.agent, overrides=settings.overrides())
     run_dir = out_dir / "run"
     result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
@@ -114,39 +122,53 @@ def _ensure_dataset(path: Path, settings: DemoSettings, progress: bool) -> Path:
         pass
     if not (path / "meta.json").is_file():
         collect(DOMAIN, settings.collector, settings.transitions, path, seed=settings.seed, overwrite=True,
-                progress=progress, command="fbperl demo")
+                progress=progress, command="fbperl demo", start=settings.start,
+                episode_length=settings.episode_length)
     relabel(path, list_tasks(DOMAIN), progress=progress)
     return path
 
 
 def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettings) -> pd.DataFrame:
-    """Final-step returns of the agent and of a random policy; goal-reaching success rate."""
-    from fbperl.evaluate import evaluate, summarise
+    """Final-step returns and final distances to the target, for the agent and a random policy."""
+    from fbperl.envs.maze_controller import controller_returns
+    from fbperl.evaluate import evaluate
 
     frame = pd.read_csv(eval_csv)
     final = frame[frame["step"] == frame["step"].max()]
     random_policy = RandomPolicy(dataset.action_dim, settings.seed)
-    baseline = summarise(evaluate(random_policy, dataset, DOMAIN, tasks=tasks, episodes=settings.eval_episodes,
-                                  seed=settings.seed + 99, z_states=10, goals=False))
+    baseline = evaluate(random_policy, dataset, DOMAIN, tasks=tasks, episodes=settings.eval_episodes,
+                        seed=settings.seed + 99, z_states=10, goals=False)
     rows = []
     for task in tasks:
-        returns = final[final["task"] == task]["return"]
-        rows.append({"task": task, settings.agent: returns.mean(), "agent_std": returns.std(ddof=0),
-                     "random policy": baseline[task], "goal success": np.nan})
+        mine = final[final["task"] == task]
+        rnd = baseline[task].results
+        rows.append({"task": task, settings.agent: mine["return"].mean(), "agent_std": mine["return"].std(ddof=0),
+                     "random policy": float(np.mean([r.ret for r in rnd])),
+                     "controller": float(controller_returns(task, episodes=min(3, settings.eval_episodes),
+                                                            seed=settings.seed).mean()),
+                     "distance": mine["distance"].mean(),
+                     "random distance": float(np.mean([r.distance for r in rnd])), "goal success": np.nan})
     goals = final[final["kind"] == "goal"]
     if len(goals):
         rows.append({"task": f"goals ({goals['task'].nunique()} in 4 rooms)", settings.agent: goals["return"].mean(),
                      "agent_std": goals["return"].std(ddof=0), "random policy": np.nan,
+                     "controller": np.nan, "distance": goals["distance"].mean(), "random distance": np.nan,
                      "goal success": goals["success"].astype(float).mean()})
     return pd.DataFrame(rows)
 
 
 def format_table(table: pd.DataFrame, agent: str) -> str:
-    lines = [f"| task | {agent} return | random policy return | goal success |", "|---|---:|---:|---:|"]
+    lines = [f"| task | {agent} return | random policy return | map-aware controller return "
+             f"| final distance to target (random) | goal success |", "|---|---:|---:|---:|---:|---:|"]
     for _, row in table.iterrows():
         rnd = "" if np.isnan(row["random policy"]) else f"{row['random policy']:.1f}"
+        ceiling = "" if np.isnan(row["controller"]) else f"{row['controller']:.0f}"
+        distance = f"{row['distance']:.3f}"
+        if not np.isnan(row["random distance"]):
+            distance += f" ({row['random distance']:.3f})"
         success = "" if np.isnan(row["goal success"]) else f"{100 * row['goal success']:.0f}%"
-        lines.append(f"| {row['task']} | {row[agent]:.1f} ± {row['agent_std']:.1f} | {rnd} | {success} |")
+        lines.append(f"| {row['task']} | {row[agent]:.1f} ± {row['agent_std']:.1f} | {rnd} | {ceiling} | {distance} "
+                     f"| {success} |")
     return "\n".join(lines)
 
 

@@ -19,7 +19,7 @@ class UnknownNameError(ConfigError):
 
     def __init__(self, kind: str, name: str, valid: Iterable[str]):
         valid = sorted(valid)
-        close = difflib.get_close_matches(name, valid, n=3)
+        close = difflib.get_close_matches(str(name), valid, n=3)
         hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
         super().__init__(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(valid)}")
         self.kind, self.name, self.valid = kind, name, valid

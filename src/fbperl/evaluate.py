@@ -25,6 +25,7 @@ class EpisodeResult:
     episode: int
     ret: float
     success: float | None = None  # goal episodes: 1 if the final state is within the goal radius
+    distance: float | None = None  # maze: final distance from the task's target or the goal
 
 
 @dataclass
@@ -87,12 +88,16 @@ def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch
                 trajectory.append(obs.copy())
             if np.all(done):
                 break
-    success = None
-    if kind == "goal":
-        from fbperl.envs.maze import goal_success
+    success, distance = None, [None] * episodes
+    if domain == "point_mass_maze":
+        from fbperl.envs.maze import REACH_TARGETS, goal_distance, goal_success
 
-        success = [float(goal_success(o, goal_obs[:2])) for o in obs]
-    results = [EpisodeResult(task, kind, i, float(returns[i]), None if success is None else success[i])
+        target = goal_obs[:2] if kind == "goal" else REACH_TARGETS.get(task)
+        if target is not None:
+            distance = [float(d) for d in np.atleast_1d(goal_distance(obs, target))]
+        if kind == "goal":
+            success = [float(goal_success(o, target)) for o in obs]
+    results = [EpisodeResult(task, kind, i, float(returns[i]), None if success is None else success[i], distance[i])
                for i in range(episodes)]
     traj = np.stack(trajectory, 1) if record else None
     return Rollout(results, traj, np.stack(step_rewards, 1) if record else None)

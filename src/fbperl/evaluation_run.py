@@ -66,6 +66,11 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
 
     if episodes <= 0:
         raise FbperlError(f"--episodes {episodes}: must be positive")
+    if video:  # before the evaluation, so a missing extra costs nothing and writes nothing
+        from fbperl.errors import require
+
+        require("imageio", "video", "writing videos")
+        require("imageio_ffmpeg", "video", "writing MP4 videos")
     model, info, cfg = load_run_model(Path(run_dir), checkpoint)
     domain = info["domain"]
     valid = list_tasks(domain)
@@ -84,8 +89,8 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
     step = info.get("steps_done", 0)
     for task, ro in rollouts.items():
         for r in ro.results:
-            lines.append(",".join(str(v) for v in (step, task, r.kind, r.episode, r.ret,
-                                                    "" if r.success is None else r.success)))
+            lines.append(",".join("" if v is None else str(v)
+                                  for v in (step, task, r.kind, r.episode, r.ret, r.success, r.distance)))
     atomic_write_bytes(out, ("\n".join(lines) + "\n").encode())
     if video:
         from fbperl.video import write_task_videos

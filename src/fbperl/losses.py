@@ -84,10 +84,17 @@ def orthogonal_regression_loss(forward: torch.Tensor, o_vector: torch.Tensor, z:
     return orthogonal.pow(2).sum(-1).mean()
 
 
-def implicit_reward(backward: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-    """r_hat_i = B_i^T ((1/b) B^T B)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16)."""
+def implicit_reward(backward: torch.Tensor, z: torch.Tensor, ridge: float = 0.0) -> torch.Tensor:
+    """r_hat_i = B_i^T ((1/b) B^T B + ridge I)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16).
+
+    ``ridge`` = 0 is SPEC's exact inverse. A small ridge keeps it finite when (1/b) B^T B is rank
+    deficient (d above the number of distinct states in a batch); as B_i lies in that matrix's
+    range, the ridge then acts as its pseudo-inverse there (eigenvalues average 1 on the sqrt(d) sphere).
+    """
     b32 = backward.float()
     cov = b32.T @ b32 / b32.shape[0]
+    if ridge > 0:
+        cov = cov + ridge * torch.eye(cov.shape[0], dtype=cov.dtype, device=cov.device)
     inv_cov = torch.linalg.inv_ex(cov).inverse  # no exception on a singular cov: NaN reaches the guard
     return ((b32 @ inv_cov) * z.float()).sum(-1)
 
@@ -98,12 +105,13 @@ def b_regulariser_loss(
     z: torch.Tensor,
     next_o_dot_z: torch.Tensor,
     discount: torch.Tensor | float,
+    ridge: float = 0.0,
 ) -> torch.Tensor:
     """L_B = mean_i (F(s_i, a_i, z_i)^T z_i - [r_hat(s'_i) + gamma sg(O(s'_i, z_i)^T z_i)])^2.
 
     The gradient flows into B through r_hat (not detached) and into F; O's term is detached.
     """
-    target = implicit_reward(next_backward, z) + discount * next_o_dot_z.detach()
+    target = implicit_reward(next_backward, z, ridge) + discount * next_o_dot_z.detach()
     return (f_dot_z.float() - target).pow(2).mean()
 
 

@@ -32,7 +32,7 @@ CHECKPOINT_DIR = "checkpoints"
 MODEL_DIR = "model"
 TB_DIR = "tb"
 
-EVAL_COLUMNS = ["step", "task", "kind", "episode", "return", "success"]
+EVAL_COLUMNS = ["step", "task", "kind", "episode", "return", "success", "distance"]
 STATUSES = ("running", "finished", "failed", "diverged")
 
 
@@ -50,6 +50,16 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def remove_stale_temp_files(folder: Path) -> list[Path]:
+    """Delete the temp files a killed writer left in ``folder`` (``.NAME.*.tmp`` of the atomic writes
+    above, ``NAME.csv.tmp`` of a CSV rewrite); only call it when no writer can be running there."""
+    folder = Path(folder)
+    stale = [p for pattern in (".*.tmp", "*.csv.tmp") for p in folder.glob(pattern) if p.is_file()]
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:

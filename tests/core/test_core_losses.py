@@ -150,6 +150,23 @@ def test_implicit_reward_against_numpy_inverse_and_in_fp32():
     assert out.dtype == torch.float32
 
 
+def test_implicit_reward_ridge_matches_numpy_and_acts_as_pseudo_inverse_when_rank_deficient():
+    rng = np.random.default_rng(1)
+    backward, z = rng.normal(size=(16, 4)), rng.normal(size=(16, 4))
+    ridged = np.linalg.inv(backward.T @ backward / 16 + 0.5 * np.eye(4))
+    actual = losses.implicit_reward(torch.tensor(backward), torch.tensor(z), ridge=0.5)
+    np.testing.assert_allclose(actual.numpy(), np.einsum("id,de,ie->i", backward, ridged, z), rtol=1e-5)
+    # 8 rows but only 3 distinct states in d=4: singular covariance, the plain inverse is useless
+    states = rng.normal(size=(3, 4))
+    repeated = torch.tensor(states[[0, 1, 2, 0, 1, 2, 0, 1]])
+    zs = torch.tensor(rng.normal(size=(8, 4)))
+    pinv = np.linalg.pinv(repeated.numpy().T @ repeated.numpy() / 8)
+    expected = np.einsum("id,de,ie->i", repeated.numpy(), pinv, zs.numpy())
+    small_ridge = losses.implicit_reward(repeated, zs, ridge=1e-4)
+    np.testing.assert_allclose(small_ridge.numpy(), expected, rtol=1e-2, atol=1e-2)
+    plain = losses.implicit_reward(repeated, zs)  # no ridge: the inverse of a singular matrix is junk
+    assert not np.allclose(plain.numpy(), expected, rtol=1e-2, atol=1e-2)
+
 def test_b_regulariser_loss_value_and_gradient_into_b():
     f_dot_z = torch.tensor([1.0, 2.0, 3.0], requires_grad=True)
     next_b = B.clone().requires_grad_(True)

@@ -172,13 +172,33 @@ def test_two_token_forward_works_and_trains():
 
 
 def test_one_token_attention_is_the_value_projection():
-    """softmax over a single key is 1, so attention(x) = proj(W_v x + b_v) for a length-1 sequence."""
-    attention = make_model().forward_map.blocks[0].attn
-    width = attention.qkv.in_features
+    """softmax over a single key is 1: the shortcut equals full scaled-dot-product attention."""
+    attention = make_model().forward_map.blocks[0].attn.eval()
+    width, heads = attention.qkv.in_features, attention.heads
     x = torch.randn(5, 1, width, generator=torch.Generator().manual_seed(0))
+    q, k, v = (t.view(5, 1, heads, width // heads).transpose(1, 2) for t in attention.qkv(x).split(width, -1))
+    full = torch.nn.functional.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(5, 1, width)
     value = torch.nn.functional.linear(x, attention.qkv.weight[2 * width:], attention.qkv.bias[2 * width:])
     with torch.no_grad():
-        torch.testing.assert_close(attention(x), attention.proj(value), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(attention(x), attention.proj(full), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(attention.single_token(x), value)
+
+
+def test_one_token_attention_dropout_drops_whole_heads_like_sdpa():
+    """SDPA's dropout on a single attention weight of 1 zeroes a head's output or scales it by 1/(1-p)."""
+    attention = make_model(f_dropout=0.25).forward_map.blocks[0].attn.train()
+    width, heads = attention.qkv.in_features, attention.heads
+    torch.manual_seed(0)
+    x = torch.randn(4000, 1, width)
+    value = torch.nn.functional.linear(x, attention.qkv.weight[2 * width:], attention.qkv.bias[2 * width:])
+    with torch.no_grad():
+        ratio = (attention.single_token(x) / value).view(4000, heads, width // heads)
+    per_head = ratio[..., 0]
+    torch.testing.assert_close(ratio, per_head.unsqueeze(-1).expand_as(ratio), rtol=1e-4, atol=1e-4)
+    dropped = per_head.abs() < 1e-6
+    kept = (per_head - 1 / 0.75).abs() < 1e-4
+    assert bool((dropped | kept).all())
+    assert abs(dropped.float().mean().item() - 0.25) < 0.01
 
 
 def _code_blocks(language: str) -> list[str]:

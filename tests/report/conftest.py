@@ -64,7 +64,7 @@ def write_run(
                 for episode in range(episodes):
                     value = score(task, step, seed, episode)
                     success = "" if kind == "reward" else int(value > 500)
-                    writer.writerow([step, task, kind, episode, value, success])
+                    writer.writerow([step, task, kind, episode, value, success, ""])
     with open(run / "metrics.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["step", "fb_loss"])

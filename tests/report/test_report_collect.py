@@ -46,7 +46,7 @@ def test_group_score_matrices_pick_final_and_best(make_run, tmp_path):
 def test_repeated_episode_rows_count_once(make_run):
     run_dir = make_run("r", tasks=("stand",), steps=(100,), episodes=2, score=lambda *a: 10.0)
     with open(run_dir / "eval.csv", "a") as fh:
-        fh.write("100,stand,reward,1,30.0,\n")  # a resumed run re-wrote episode 1
+        fh.write("100,stand,reward,1,30.0,,\n")  # a resumed run re-wrote episode 1
     assert load_run(run_dir).scores["stand"][100] == pytest.approx(20.0)
 
 

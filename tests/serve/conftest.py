@@ -46,8 +46,8 @@ def _write_eval_csv(run_dir: Path) -> None:
         writer.writerow(EVAL_COLUMNS)
         for step in (10, 20):
             for k, task in enumerate(MAZE_TASKS):
-                writer.writerow([step, task, "reward", 0, 10.0 * k + step, ""])
-            writer.writerow([step, "goal:top_left", "goal", 0, 5.0 * step, 1.0 if step == 20 else 0.0])
+                writer.writerow([step, task, "reward", 0, 10.0 * k + step, "", ""])
+            writer.writerow([step, "goal:top_left", "goal", 0, 5.0 * step, 1.0 if step == 20 else 0.0, 0.01])
 
 
 @pytest.fixture(scope="session")

@@ -87,7 +87,7 @@ def _run_to(run_dir: Path, info: dict, start: int, behaviour: str | None, root: 
     with open(run_dir / "eval.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(EVAL_COLUMNS)
-        writer.writerow([total, "reach_top_left", "reward", 0, 100.0 + info["seed"], ""])
+        writer.writerow([total, "reach_top_left", "reward", 0, 100.0 + info["seed"], "", ""])
     _checkpoint(run_dir, total)
     info.update(steps_done=total, status="finished", final_scores={"reach_top_left": 100.0 + info["seed"]})
     _write_info(run_dir, info)

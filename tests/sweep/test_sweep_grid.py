@@ -78,6 +78,8 @@ def test_override_precedence_common_domain_agent_command_line(tmp_path):
     ({"overrides": {"seed": 3}}, "'seed' is set by the grid's 'seeds', not as an override"),
     ({"datasets": {"rnd": "data/{algo}"}}, "has an unknown placeholder"),
     ({"exclude": [{"agnt": "fb"}]}, "unknown key 'agnt' (did you mean 'agent'?)"),
+    ({"datasets": {"own": {"path": "x", "collect": {"algo": "rnd", "transitions": 10, "start": 3}}}},
+     "own.collect.start: expected a start name or a mapping domain -> start name"),
     ({"exclude": [{"agent": "fb"}, {"agent": "fbperl-light"}]}, "the grid expands to no runs"),
 ])
 def test_bad_sweep_file_is_one_line_naming_the_key(tmp_path, changes, expected):
@@ -103,7 +105,7 @@ def test_missing_key_and_broken_yaml_through_the_cli(tmp_path, capsys):
 
 
 def test_shipped_sweep_files_expand(tmp_path):
-    counts = {"smoke.yaml": 4, "thesis_table_6_3.yaml": 45, "thesis_tables_6_4_6_5.yaml": 450}
+    counts = {"smoke.yaml": 4, "thesis_table_6_3.yaml": 45, "thesis_tables_6_4_6_5.yaml": 450, "cpu_study.yaml": 48}
     for name, count in counts.items():
         g = load_sweep(REPO / "sweeps" / name)
         specs = expand(g, tmp_path / g.name, data_root=tmp_path)
@@ -113,3 +115,12 @@ def test_shipped_sweep_files_expand(tmp_path):
     assert {s.agent for s in specs if s.size == 10_000_000} == {"fb", "vcfb", "mcfb", "hilp", "fbperl-light"}
     thesis = resolve_config("fbperl-light", overrides=specs[-1].config_overrides())
     assert (thesis.net, thesis.train.steps) == ("thesis", 1_000_000)
+
+
+def test_collect_start_is_one_name_or_per_domain():
+    from fbperl.sweep.datasets import start_for
+
+    study = load_sweep(REPO / "sweeps" / "cpu_study.yaml")
+    recipes = {entry.name: entry.collect for entry in study.datasets}
+    assert start_for(recipes["rnd"], "point_mass_maze") == "anywhere" and start_for(recipes["rnd"], "walker") == "default"
+    assert start_for({"start": "anywhere"}, "walker") == "anywhere" and start_for({}, "walker") == "default"

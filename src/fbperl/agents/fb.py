@@ -8,12 +8,18 @@ One update (SPEC section 3):
 2. FB step on F, B (and O): measure loss + orthonormality (+ expectile loss for O, + B regulariser);
 3. actor step: maximise min_heads F(s, pi(s, z), z)^T z (continuous actions only);
 4. Polyak update of the F and B targets.
+
+``compile=true`` compiles the loss computations of steps 2 and 3 (:meth:`FBAgent._fb_terms`,
+:meth:`FBAgent._actor_terms`), not the modules, so state dicts, checkpoints and saved models keep
+the same keys; every random draw stays outside the compiled graphs (generators do not trace).
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import functools
+import logging
 
 import torch
 from torch import nn
@@ -21,10 +27,12 @@ from torch import nn
 from fbperl import losses
 from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
-from fbperl.config import Config
+from fbperl.config import Config, TrainConfig, validate_for_device
 from fbperl.model import FBModel, ModelSpec, mix_z, sample_gaussian_z
 from fbperl.nets import OutOfSampleValue
 from fbperl.nets.init import init_weights
+
+log = logging.getLogger("fbperl.agents")
 
 
 class FBAgent:
@@ -76,6 +84,43 @@ class FBAgent:
             self.log_alpha = torch.tensor(float(torch.log(torch.tensor(a.conservative_alpha_init))),
                                           device=self.device, requires_grad=not a.conservative_alpha_fixed)
             self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=a.conservative_alpha_lr)
+        self._fb_terms_fn, self._actor_terms_fn = self._fb_terms, self._actor_terms
+        self.compile_mode: str | None = None  # the torch.compile mode in use; None = eager
+        self._untried: set[str] = set()  # compiled functions not yet run once (a failure falls back)
+        if cfg.train.compile:
+            self._compile()
+
+    # -- compile ------------------------------------------------------------------------------
+    def _compile(self) -> None:
+        """torch.compile the FB and actor loss computations; the optimiser steps stay eager (fused)."""
+        t = self.cfg.train
+        validate_for_device(t, self.device.type)
+        mode = compile_mode(t, self.device)
+        self.compile_mode = mode or "default"
+        self._fb_terms_fn = torch.compile(self._fb_terms, mode=mode, dynamic=False)
+        self._untried = {"fb"}
+        if self.model.actor is not None:
+            # F's weights detached inside the graph: its compiled backward then computes no F weight gradients
+            actor_terms = functools.partial(self._actor_terms, detach_forward=True)
+            self._actor_terms_fn = torch.compile(actor_terms, mode=mode, dynamic=False)
+            self._untried.add("actor")
+
+    def _call(self, name: str, compiled, eager, *args):
+        """The compiled function; on its first call, a failure to compile logs a warning and falls back to eager."""
+        if name not in self._untried:
+            return compiled(*args)
+        try:
+            # lower the backward graph now too, so that its failures are caught here and not in .backward()
+            with torch._functorch.config.patch(force_non_lazy_backward_lowering=True):
+                out = compiled(*args)
+        except Exception as exc:  # noqa: BLE001 -- any tracing/lowering failure; eager re-raises real errors
+            log.warning("torch.compile failed for agent %s (%s: %s); this agent runs eagerly",
+                        self.cfg.agent_name, type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+            self._fb_terms_fn, self._actor_terms_fn = self._fb_terms, self._actor_terms
+            self.compile_mode, self._untried = None, set()
+            return eager(*args)
+        self._untried.discard(name)
+        return out
 
     # -- z ------------------------------------------------------------------------------------
     def sample_z(self, next_obs: torch.Tensor) -> torch.Tensor:
@@ -92,10 +137,15 @@ class FBAgent:
     # -- update -------------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One gradient update of every network; returns named scalar metrics (device tensors)."""
+        cuda_graphs = self.compile_mode == "reduce-overhead"
+        if cuda_graphs:
+            torch.compiler.cudagraph_mark_step_begin()  # this update's graph outputs may overwrite the last one's
         z = self.sample_z(batch.next_obs)
         metrics = self._update_fb(batch, z)
         if self.model.actor is not None:
             metrics.update(self._update_actor(batch.obs, z))
+        if cuda_graphs:
+            metrics = {k: v.clone() for k, v in metrics.items()}  # out of the graphs' static buffers
         self._update_targets()
         for scheduler in self.schedulers:
             scheduler.step()
@@ -114,18 +164,24 @@ class FBAgent:
             return torch.full((len(batch),), gamma, device=self.device)
         return gamma * batch.discount.reshape(-1)
 
-    def _target_measure(self, batch: Batch, z: torch.Tensor) -> torch.Tensor:
+    def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
+        """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
+        if self.in_sample_value is not None or self.model.spec.discrete:
+            return None
+        shape = (next_obs.shape[0], self.model.spec.action_dim)
+        return torch.randn(shape, generator=self.generator, device=self.device)
+
+    def _target_measure(self, next_obs: torch.Tensor, z: torch.Tensor, noise: torch.Tensor | None) -> torch.Tensor:
         """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(s'_j), min over heads; O(s', z) replaces F^- with an O network."""
         a = self.cfg.agent
-        target_b = self.target_backward(batch.next_obs)
+        target_b = self.target_backward(next_obs)
         if self.in_sample_value is not None:
-            return self.in_sample_value(batch.next_obs, z) @ target_b.T
+            return self.in_sample_value(next_obs, z) @ target_b.T
         if self.model.spec.discrete:
-            return self._discrete_target_measure(batch.next_obs, z, target_b)
-        next_action = self.model.actor(batch.next_obs, z)
-        noise = torch.randn(next_action.shape, generator=self.generator, device=self.device)
+            return self._discrete_target_measure(next_obs, z, target_b)
+        next_action = self.model.actor(next_obs, z)
         next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
-        target_f = self.target_forward(batch.next_obs, next_action, z)  # (heads, b, d)
+        target_f = self.target_forward(next_obs, next_action, z)  # (heads, b, d)
         return (target_f @ target_b.T).min(0).values
 
     def _discrete_target_measure(self, next_obs, z, target_b):
@@ -145,22 +201,10 @@ class FBAgent:
     def _update_fb(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
         a = self.cfg.agent
         discount = self._discount(batch)
-        with torch.no_grad(), self._autocast():
-            target_measure = self._target_measure(batch, z).float()
-        with self._autocast():
-            action = self.model.encode_action(batch.action)
-            forward = self.model.forward_map(batch.obs, action, z)  # (heads, b, d)
-            backward = self.model.backward_map(batch.next_obs)  # (b, d)
-            measure = (forward @ backward.T).float()
-        fb_loss, fb_off, fb_diag = losses.fb_measure_loss(measure, target_measure, discount)
-        ortho, ortho_off, ortho_diag = losses.orthonormality_loss(backward.float())
-        total = fb_loss + a.ortho_coef * ortho
-        metrics = {"fb_loss": fb_loss.detach(), "fb_off_diag": fb_off.detach(), "fb_diag": fb_diag.detach(),
-                   "ortho_loss": ortho.detach(), "ortho_off_diag": ortho_off.detach(),
-                   "ortho_diag": ortho_diag.detach()}
-        f_dot_z = (forward.float() * z).sum(-1).min(0).values  # (b,)
-        if self.in_sample_value is not None:
-            total = total + self._in_sample_terms(batch, z, forward, f_dot_z, backward, discount, metrics)
+        noise = self._target_noise(batch.next_obs)
+        args = (batch.obs, batch.action, batch.next_obs, z, discount, noise)
+        total, metrics, forward, backward, f_dot_z, measure = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
+        # eager: the conservative term steps its own multiplier; value regularisers are small heads
         if a.conservative != "none":
             total = total + self._conservative_term(batch, z, forward, backward, metrics)
         if self.value_regulariser is not None:
@@ -174,10 +218,35 @@ class FBAgent:
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics
 
-    def _in_sample_terms(self, batch, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+    def _fb_terms(self, obs, action, next_obs, z, discount, noise):
+        """FB loss (+ orthonormality, + O's terms) of one batch: no random draw, no optimiser step.
+
+        Returns (total loss, metrics, F(s, a, z), B(s'), min_heads F^T z, M = F^T B); this is the
+        function ``compile=true`` compiles.
+        """
+        a = self.cfg.agent
+        with torch.no_grad(), self._autocast():
+            target_measure = self._target_measure(next_obs, z, noise).float()
+        with self._autocast():
+            action = self.model.encode_action(action)
+            forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
+            backward = self.model.backward_map(next_obs)  # (b, d)
+            measure = (forward @ backward.T).float()
+        fb_loss, fb_off, fb_diag = losses.fb_measure_loss(measure, target_measure, discount)
+        ortho, ortho_off, ortho_diag = losses.orthonormality_loss(backward.float())
+        total = fb_loss + a.ortho_coef * ortho
+        metrics = {"fb_loss": fb_loss.detach(), "fb_off_diag": fb_off.detach(), "fb_diag": fb_diag.detach(),
+                   "ortho_loss": ortho.detach(), "ortho_off_diag": ortho_off.detach(),
+                   "ortho_diag": ortho_diag.detach()}
+        f_dot_z = (forward.float() * z).sum(-1).min(0).values  # (b,)
+        if self.in_sample_value is not None:
+            total = total + self._in_sample_terms(obs, next_obs, z, forward, f_dot_z, backward, discount, metrics)
+        return total, metrics, forward, backward, f_dot_z, measure
+
+    def _in_sample_terms(self, obs, next_obs, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
         """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
         a = self.cfg.agent
-        o_vector = self.in_sample_value(batch.obs, z)
+        o_vector = self.in_sample_value(obs, z)
         o_dot_z = (o_vector * z).sum(-1)
         o_loss = losses.in_sample_value_loss(f_dot_z, o_dot_z, a.expectile)
         metrics["o_loss"] = o_loss.detach()
@@ -188,8 +257,8 @@ class FBAgent:
             metrics["o_orthogonal_loss"] = o_orth.detach()
             term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
-            next_o_dot_z = (self.in_sample_value(batch.next_obs, z) * z).sum(-1)
-            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount)
+            next_o_dot_z = (self.in_sample_value(next_obs, z) * z).sum(-1)
+            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge)
             metrics["b_reg_loss"] = b_reg.detach()
             term = term + a.b_reg_coef * b_reg
         return term
@@ -200,15 +269,24 @@ class FBAgent:
         return conservative_loss(self, batch, z, forward, backward, metrics)
 
     def _update_actor(self, obs: torch.Tensor, z: torch.Tensor) -> dict[str, torch.Tensor]:
-        with self._autocast():
-            action = self.model.actor(obs, z)
-            forward = self.model.forward_map(obs, action, z)
-        q = (forward.float() * z).sum(-1).min(0).values
-        loss = losses.actor_loss(q)
+        loss, q = self._call("actor", self._actor_terms_fn, self._actor_terms, obs, z)
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward(inputs=list(self.model.actor.parameters()))  # F's weight gradients are not needed
         self.actor_optimizer.step()
         return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
+
+    def _actor_terms(self, obs: torch.Tensor, z: torch.Tensor, detach_forward: bool = False):
+        """(actor loss, min_heads F(s, pi(s, z), z)^T z); ``detach_forward``: F's weights as constants."""
+        forward_map = self.model.forward_map
+        with self._autocast():
+            action = self.model.actor(obs, z)
+            if detach_forward:
+                weights = {name: p.detach() for name, p in forward_map.named_parameters()}
+                forward = torch.func.functional_call(forward_map, weights, (obs, action, z))
+            else:
+                forward = forward_map(obs, action, z)
+        q = (forward.float() * z).sum(-1).min(0).values
+        return losses.actor_loss(q), q
 
     @torch.no_grad()
     def _update_targets(self) -> None:
@@ -264,6 +342,13 @@ class FBAgent:
         """All trainable parameters flattened (for determinism and resume tests)."""
         modules = [self.model] + [m for m in (self.in_sample_value, self.value_regulariser) if m is not None]
         return torch.cat([p.detach().reshape(-1).cpu() for m in modules for p in m.parameters()])
+
+
+def compile_mode(t: TrainConfig, device: torch.device) -> str | None:
+    """The torch.compile mode of ``compile=true``: CUDA graphs, autotuned kernels on CUDA, default on CPU."""
+    if t.cuda_graphs:
+        return "reduce-overhead"
+    return "max-autotune-no-cudagraphs" if device.type == "cuda" else None
 
 
 def _frozen_copy(module: nn.Module) -> nn.Module:

@@ -35,6 +35,8 @@ def _add_collect(commands) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episode-length", type=int, default=None, help="default: the domain's (1000)")
     p.add_argument("--task", default=None, help="task whose environment reward is stored (default: the domain's)")
+    p.add_argument("--start", default="default",
+                   help="where episodes begin: default (the task's start) | anywhere (maze: any room, at rest)")
     p.add_argument("--envs", type=int, default=4, help="environments stepped in lock-step (default 4)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="collector option")
@@ -56,7 +58,7 @@ def _collect(args) -> int:
     out = collect(args.domain, args.algo, args.transitions, args.out, seed=args.seed,
                   episode_length=args.episode_length, task=args.task, resume=args.resume,
                   overwrite=args.overwrite, n_envs=args.envs, threads=args.threads, options=options,
-                  progress=_progress(args))
+                  progress=_progress(args), start=args.start)
     print(f"wrote {out}")
     return 0
 

@@ -19,6 +19,7 @@ from fbperl.data.format import (
     FORMAT_VERSION,
     META_JSON,
     PARTIAL_SUFFIX,
+    array_dtype,
     check_npy_file,
     dataset_checksum,
     hash_file_data,
@@ -72,15 +73,19 @@ class Dataset:
         """Memory-map every array of the folder; ``verify`` also re-hashes them against meta.json."""
         path = Path(path)
         meta = read_meta(path)
+        for name in CORE_ARRAYS:
+            if name not in meta["arrays"]:
+                raise DatasetError(f"{path / META_JSON}: lists no {name!r} array")
+        for task in meta.get("tasks", {}):
+            if reward_array_name(task) not in meta["arrays"]:
+                raise DatasetError(f"{path / META_JSON}: task {task!r} has no {reward_array_name(task)!r} array")
+        check_array_shapes(path / META_JSON, meta)
         arrays = {}
         for name, info in meta["arrays"].items():
             file = path / info["file"]
             dtype, shape = np.dtype(info["dtype"]), tuple(info["shape"])
             offset = check_npy_file(file, dtype, shape)
             arrays[name] = np.memmap(file, dtype=dtype, mode="r", offset=offset, shape=shape)
-        for name in CORE_ARRAYS:
-            if name not in arrays:
-                raise DatasetError(f"{path / META_JSON}: lists no {name!r} array")
         if verify:
             verify_checksums(path, meta)
         return cls(path, meta, arrays)
@@ -202,6 +207,20 @@ class Dataset:
             raise DatasetError(f"{self.path}: was made for domain {self.domain!r}, not {domain!r}")
 
 
+def check_finite_columns(dataset: Dataset, names=("observation", "action", "next_observation", "discount"),
+                         chunk_rows: int = 1 << 20) -> None:
+    """DatasetError naming the array and first row holding NaN/Inf (chunked: memory stays ~one chunk)."""
+    for name in names:
+        base = dataset._arrays[name]
+        for start in range(0, len(base), chunk_rows):
+            chunk = np.asarray(base[start:start + chunk_rows])
+            finite = np.isfinite(chunk.reshape(len(chunk), -1)).all(axis=1)
+            if not finite.all():
+                row = start + int(np.argmin(finite))
+                raise DatasetError(f"{dataset.path / dataset.meta['arrays'][name]['file']}: {name} has NaN/Inf "
+                                   f"values (first at row {row}); training on it would diverge")
+
+
 def check_task_names(domain: str, tasks: list[str]) -> list[str]:
     """``tasks`` without duplicates; UnknownNameError (listing the valid ones) for a task not in ``domain``."""
     from fbperl.envs import list_tasks
@@ -218,7 +237,8 @@ def read_meta(path: Path) -> dict[str, Any]:
     """Parse and sanity-check ``meta.json`` of a dataset folder."""
     if not path.exists():
         partial = path.with_name(path.name + PARTIAL_SUFFIX)
-        hint = f" ({partial} holds an unfinished write; rerun it with --resume)" if partial.exists() else ""
+        hint = (f" ({partial} holds an unfinished write: `data collect` continues it with --resume, "
+                f"any writer restarts it with --overwrite)" if partial.exists() else "")
         raise DatasetError(f"{path}: dataset does not exist{hint}")
     file = path / META_JSON
     try:
@@ -228,13 +248,73 @@ def read_meta(path: Path) -> dict[str, Any]:
     except (OSError, ValueError) as exc:
         raise DatasetError(f"{file}: unreadable ({exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise DatasetError(f"{file}: not an fbperl dataset (format {meta.get('format')!r})")
-    if meta.get("format_version", 0) > FORMAT_VERSION:
+        found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise DatasetError(f"{file}: not an fbperl dataset (format {found!r})")
+    version = meta.get("format_version", 0)
+    if not _is_int(version):
+        raise DatasetError(f"{file}: format_version {version!r} is not an integer")
+    if version > FORMAT_VERSION:
         raise DatasetError(f"{file}: format version {meta['format_version']} is newer than this fbperl reads")
     for key in ("domain", "transitions", "arrays", "obs_dim", "action_dim", "physics_dim"):
         if key not in meta:
             raise DatasetError(f"{file}: missing key {key!r}")
+    _check_meta_types(file, meta)
     return meta
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_meta_types(file: Path, meta: dict[str, Any]) -> None:
+    """DatasetError naming the key when a meta.json value has the wrong type (a hand-edited or foreign file)."""
+    if not isinstance(meta["domain"], str):
+        raise DatasetError(f"{file}: domain {meta['domain']!r} is not a string")
+    for key in ("transitions", "obs_dim", "action_dim", "physics_dim"):
+        if not _is_int(meta[key]) or meta[key] < 0:
+            raise DatasetError(f"{file}: {key} {meta[key]!r} is not a non-negative integer")
+    for key in ("tasks", "versions"):
+        if not isinstance(meta.get(key, {}), dict):
+            raise DatasetError(f"{file}: {key} must be a mapping, not {type(meta[key]).__name__}")
+    if not isinstance(meta.get("checksum", ""), str):
+        raise DatasetError(f"{file}: checksum {meta['checksum']!r} is not a string")
+    if not isinstance(meta["arrays"], dict):
+        raise DatasetError(f"{file}: arrays must be a mapping of name to file, not {type(meta['arrays']).__name__}")
+    for name, info in meta["arrays"].items():
+        where = f"{file}: array {name!r}"
+        if not isinstance(info, dict):
+            raise DatasetError(f"{where} must be a mapping, not {type(info).__name__}")
+        for key in ("file", "dtype", "shape", "sha256"):
+            if key not in info:
+                raise DatasetError(f"{where} has no {key!r}")
+        if not isinstance(info["file"], str) or not info["file"] or Path(info["file"]).name != info["file"]:
+            raise DatasetError(f"{where}: file {info['file']!r} is not a file name inside the dataset folder")
+        if not isinstance(info["sha256"], str):
+            raise DatasetError(f"{where}: sha256 {info['sha256']!r} is not a string")
+        shape = info["shape"]
+        if not isinstance(shape, list) or not all(_is_int(n) and n >= 0 for n in shape):
+            raise DatasetError(f"{where}: shape {shape!r} is not a list of non-negative integers")
+        try:
+            dtype = np.dtype(info["dtype"]) if isinstance(info["dtype"], str) else None
+        except (TypeError, ValueError, SyntaxError):
+            dtype = None
+        if dtype is None or dtype != array_dtype(name):
+            raise DatasetError(f"{where}: dtype {info['dtype']!r} should be {array_dtype(name).str!r}")
+
+
+def check_array_shapes(file: Path, meta: dict[str, Any]) -> None:
+    """Every array has ``transitions`` rows and the widths meta.json gives (obs/action/physics dims)."""
+    n = meta["transitions"]
+    if n == 0:
+        raise DatasetError(f"{file}: holds no transitions")
+    widths = {"observation": [meta["obs_dim"]], "next_observation": [meta["obs_dim"]],
+              "action": [meta["action_dim"]], "physics": [meta["physics_dim"]]}
+    for name, info in meta["arrays"].items():
+        expected = [n, *widths.get(name, [])]
+        if info["shape"] != expected:
+            raise DatasetError(f"{file}: array {name!r} has shape {tuple(info['shape'])}, but transitions={n} and "
+                               f"obs_dim/action_dim/physics_dim={meta['obs_dim']}/{meta['action_dim']}/"
+                               f"{meta['physics_dim']} need {tuple(expected)}")
 
 
 def verify_checksums(path: Path, meta: dict[str, Any]) -> dict[str, str]:

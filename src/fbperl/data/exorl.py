@@ -8,7 +8,6 @@ after the step, reward[t] and discount[t].
 from __future__ import annotations
 
 import re
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,9 +76,12 @@ def load_episode(episode: EpisodeFile, dims: tuple[int, int, int]) -> dict[str, 
             data = {key: np.asarray(npz[key]) for key in npz.files}
     except DatasetError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, zipfile.LargeZipFile) as exc:
+    except Exception as exc:  # zipfile/zlib/numpy on damaged bytes: BadZipFile, zlib.error, EOFError, ValueError, ...
         raise DatasetError(f"{file}: corrupt or truncated .npz ({type(exc).__name__}: {exc})") from None
-    rows = len(data["observation"])
+    for key in (*REQUIRED_KEYS, "reward", "discount"):
+        if key in data and data[key].dtype.kind not in "fiub":  # strings, dates, complex, objects
+            raise DatasetError(f"{file}: {key} has dtype {data[key].dtype}, expected real numbers")
+    rows = len(data["observation"]) if data["observation"].ndim else 0
     for key, values in data.items():
         if values.ndim == 0 or len(values) != rows:
             raise DatasetError(f"{file}: {key} has shape {values.shape}, expected {rows} rows like observation")

@@ -100,8 +100,8 @@ def read_npy_header(path: Path) -> tuple[np.dtype, tuple[int, ...], int]:
             offset = fh.tell()
     except FileNotFoundError:
         raise DatasetError(f"{path}: file is missing") from None
-    except (ValueError, OSError, SyntaxError) as exc:
-        raise DatasetError(f"{path}: not a valid .npy array ({exc})") from None
+    except Exception as exc:  # numpy parses the header with ast/tokenize: ValueError, SyntaxError, TokenError, ...
+        raise DatasetError(f"{path}: not a valid .npy array ({type(exc).__name__}: {exc})") from None
     if fortran:
         raise DatasetError(f"{path}: Fortran-ordered arrays are not supported")
     return dtype, tuple(shape), offset

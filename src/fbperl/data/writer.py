@@ -30,7 +30,7 @@ from fbperl.data.format import (
     software_versions,
 )
 from fbperl.errors import DatasetError
-from fbperl.rundir import atomic_write_json
+from fbperl.rundir import atomic_write_json, remove_stale_temp_files
 
 PROGRESS_JSON = "progress.json"
 
@@ -97,6 +97,7 @@ class DatasetWriter:
 
     def _reopen_partial(self) -> None:
         """Continue an interrupted write: drop any rows past the last complete episode."""
+        remove_stale_temp_files(self.partial)  # a kill during an atomic write leaves its temp file
         if not (self.partial / PROGRESS_JSON).exists():  # interrupted before its first episode
             shutil.rmtree(self.partial)
             self.partial.mkdir(parents=True)

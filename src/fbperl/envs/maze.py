@@ -140,6 +140,32 @@ def _reach_builder(target_xy: tuple[float, float]):
 TASK_BUILDERS = {name: _reach_builder(xy) for name, xy in REACH_TARGETS.items()}
 
 
+# Where the mass centre can be: inside the outer walls, clear of the two dividers (half-thickness
+# 0.02 plus the mass's 0.01 radius, with a millimetre to spare).
+FREE_LIMIT = 0.27
+DIVIDER_CLEARANCE = 0.031
+DIVIDER_HALF_LENGTH = 0.18
+
+
+def is_free_position(xy) -> bool:
+    """True where the mass can rest without touching a wall or a divider."""
+    x, y = float(xy[0]), float(xy[1])
+    if abs(x) > FREE_LIMIT or abs(y) > FREE_LIMIT:
+        return False
+    reach = DIVIDER_HALF_LENGTH + DIVIDER_CLEARANCE
+    on_east_west = abs(y) < DIVIDER_CLEARANCE and abs(x) < reach
+    on_north_south = abs(x) < DIVIDER_CLEARANCE and abs(y) < reach
+    return not (on_east_west or on_north_south)
+
+
+def sample_free_position(rng: np.random.Generator) -> np.ndarray:
+    """(x, y) uniform over the free floor of all four rooms (rejection sampling; ~85% accepted)."""
+    while True:
+        xy = rng.uniform(-FREE_LIMIT, FREE_LIMIT, size=2)
+        if is_free_position(xy):
+            return xy
+
+
 # Walls as axis-aligned rectangles (x0, y0, x1, y1) in the arena plane, for drawing the maze.
 # They mirror the box geoms of assets/point_mass_maze.xml (half-sizes 0.02 thick); a test checks it.
 WALL_RECTANGLES: dict[str, tuple[float, float, float, float]] = {

@@ -49,12 +49,23 @@ def prepare_datasets(grid: SweepGrid, specs: list[RunSpec], *, user_paths: set[s
     return [_with_subset(spec, sizes[spec.dataset_path], echo, noted) for spec in specs]
 
 
+def start_for(recipe: dict, domain: str) -> str:
+    """A recipe's ``start``: one name for every domain, or a mapping domain -> name (others: default)."""
+    start = recipe.get("start", "default")
+    return start.get(domain, "default") if isinstance(start, dict) else start
+
+
 def _collect(domain: str, recipe: dict, path: Path, echo: Callable[[str], None], progress: bool) -> None:
     from fbperl.data.collect import collect
 
     echo(f"collecting {path} ({domain}, {recipe['algo']}, {recipe['transitions']} transitions)")
     collect(domain, recipe["algo"], int(recipe["transitions"]), path, seed=int(recipe.get("seed", 0)),
-            episode_length=recipe.get("episode_length"), progress=progress)
+            episode_length=recipe.get("episode_length"), progress=progress, start=start_for(recipe, domain))
+    # every task of the domain: zero-shot evaluation infers each task's z from its reward column
+    from fbperl.data.relabel import relabel
+    from fbperl.envs import list_tasks
+
+    relabel(path, list_tasks(domain), progress=progress)
 
 
 def _with_subset(spec: RunSpec, transitions: int, echo: Callable[[str], None], noted: set) -> RunSpec:

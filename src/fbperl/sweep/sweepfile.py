@@ -34,7 +34,7 @@ TOP_LEVEL_KEYS = ("name", "description", "agents", "domains", "datasets", "sizes
                   "domain_overrides", "agent_overrides", "exclude", "resources", "out", "data_root")
 REQUIRED_KEYS = ("agents", "domains", "datasets", "seeds")
 RESOURCE_KEYS = ("cpus_per_run", "gpus_per_run", "max_retries", "max_concurrent")
-COLLECT_KEYS = ("algo", "transitions", "seed", "episode_length")
+COLLECT_KEYS = ("algo", "transitions", "seed", "episode_length", "start")
 EXCLUDE_KEYS = ("agent", "domain", "dataset", "size", "seed")
 AXIS_KEYS = {"seed": "seeds", "dataset_subset": "sizes"}  # config keys the grid itself sets
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
@@ -164,7 +164,7 @@ def _collect(value: Any, where: str) -> dict[str, Any] | None:
     if value is None:
         return None
     if not isinstance(value, dict):
-        raise SweepFileError(f"{where}: expected a mapping (algo, transitions, seed, episode_length)")
+        raise SweepFileError(f"{where}: expected a mapping (algo, transitions, seed, episode_length, start)")
     for key in value:
         if key not in COLLECT_KEYS:
             raise SweepFileError(_unknown(where, "key", str(key), COLLECT_KEYS))
@@ -175,6 +175,10 @@ def _collect(value: Any, where: str) -> dict[str, Any] | None:
     for key in ("seed", "episode_length"):
         if key in collect and (not isinstance(collect[key], int) or isinstance(collect[key], bool)):
             raise SweepFileError(f"{where}.{key}: expected an integer, got {collect[key]!r}")
+    start = collect.get("start", "default")
+    per_domain = start.values() if isinstance(start, dict) else [start]
+    if not all(isinstance(name, str) for name in per_domain):
+        raise SweepFileError(f"{where}.start: expected a start name or a mapping domain -> start name, got {start!r}")
     return collect
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fbperl.config import Config, validate
+from fbperl.config import Config, validate, validate_for_device
 from fbperl.errors import CheckpointError, FbperlError
 from fbperl.train.trainer import Trainer, TrainResult
 
@@ -25,15 +25,18 @@ def _open_dataset(path, verify: bool = False):
 def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress: bool = True,
           tensorboard: bool = True, wandb_project: str | None = None) -> TrainResult:
     """Validate everything first (dataset, dims, tasks), then create the run folder and train."""
+    from fbperl.data.dataset import check_finite_columns
     from fbperl.envs import domain_spec
     from fbperl.train.rundirs import prepare_run_dir, write_run_files
     from fbperl.train.setup import eval_tasks_for, resolve_device
 
     validate(cfg)
-    resolve_device(cfg.train.device)
+    validate_for_device(cfg.train, resolve_device(cfg.train.device).type)  # before the run folder exists
+    _require_wandb(wandb_project)
     dataset = _open_dataset(data_path)
     spec = domain_spec(dataset.domain)
     dataset.validate_for_domain(spec.name)
+    check_finite_columns(dataset)
     if cfg.train.eval_episodes > 0:
         eval_tasks_for(dataset, dataset.domain)
     if cfg.train.dataset_subset and cfg.train.dataset_subset > len(dataset):
@@ -49,6 +52,7 @@ def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress:
 def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
            wandb_project: str | None = None) -> TrainResult:
     """Continue a run from its latest checkpoint, refusing a dataset that changed since."""
+    from fbperl.rundir import MODEL_DIR, remove_stale_temp_files
     from fbperl.train import checkpoint as ckpt
     from fbperl.train.rundirs import read_run, update_run_json
 
@@ -56,17 +60,60 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     info, cfg = read_run(out_dir)
     if info.get("status") == "finished":
         raise FbperlError(f"{out_dir} already finished {info.get('steps_done')} updates; nothing to resume")
+    _require_wandb(wandb_project)
     dataset = _open_dataset(info["dataset_path"])
     if dataset.checksum != info["dataset_checksum"]:
         raise CheckpointError(f"cannot resume {out_dir}: the dataset at {info['dataset_path']} changed "
                               f"(checksum {dataset.checksum[:12]} != {info['dataset_checksum'][:12]})")
+    path = ckpt.latest_checkpoint(out_dir)
+    payload = ckpt.load_checkpoint(path) if path is not None else None
+    if payload is not None and isinstance(payload.get("config"), dict):
+        _check_resumable_config(out_dir, path, payload["config"], cfg.to_dict())
+    for folder in (out_dir, out_dir / ckpt.CHECKPOINT_DIR, out_dir / MODEL_DIR):  # temp files a kill left
+        remove_stale_temp_files(folder)
     trainer = Trainer(cfg, dataset, out_dir, progress=progress, tensorboard=tensorboard,
                       wandb_project=wandb_project)
-    path = ckpt.latest_checkpoint(out_dir)
-    if path is not None:
-        trainer.restore(ckpt.load_checkpoint(path))
+    if payload is not None:
+        try:
+            trainer.restore(payload)
+        except (RuntimeError, KeyError, ValueError, TypeError) as exc:  # e.g. tensor shapes of another config
+            lines = [line.strip() for line in str(exc).splitlines() if line.strip()] or [type(exc).__name__]
+            raise CheckpointError(f"cannot resume {out_dir}: {path.name} does not fit its config.yaml "
+                                  f"({lines[1] if len(lines) > 1 else lines[0]})") from None
     else:  # killed before the first checkpoint: start over in the same folder
         trainer.metrics_log.truncate_after(0)
         trainer.eval_log.truncate_after(0)
     update_run_json(out_dir, status="running", failure=None)
     return trainer.run()
+
+
+# Loop settings that may differ between config.yaml and the checkpoint being resumed: they change
+# when and how often things happen, not what the saved state is. Anything else is refused.
+RESUMABLE_CHANGES = {"steps", "log_every", "eval_every", "eval_episodes", "eval_workers", "checkpoint_every",
+                     "keep_checkpoints", "device", "threads", "stop_on_blowup", "blowup_factor"}
+
+
+def _require_wandb(project: str | None) -> None:
+    """Fail before anything is written when --wandb is asked for without the extra."""
+    if project:
+        from fbperl.errors import require
+
+        require("wandb", "wandb", "--wandb logging")
+
+
+def _check_resumable_config(out_dir: Path, path: Path, saved: dict, current: dict) -> None:
+    """CheckpointError listing the keys where config.yaml no longer matches the checkpoint's config."""
+    def flat(cfg: dict) -> dict:
+        return {f"{section}.{key}" if isinstance(values, dict) else section: value
+                for section, values in cfg.items()
+                for key, value in (values.items() if isinstance(values, dict) else [(None, values)])}
+
+    old, new = flat(saved), flat(current)
+    # keys known to only one side come from another fbperl version (a new key's default keeps the old behaviour)
+    changed = [key for key in sorted(set(old) & set(new))
+               if old[key] != new[key] and key.split(".")[-1] not in RESUMABLE_CHANGES]
+    if changed:
+        shown = ", ".join(f"{key} {old[key]!r} -> {new[key]!r}" for key in changed[:4])
+        more = f" and {len(changed) - 4} more" if len(changed) > 4 else ""
+        raise CheckpointError(f"cannot resume {out_dir}: config.yaml differs from the config {path.name} was "
+                              f"written with: {shown}{more}; restore config.yaml or start a new run")

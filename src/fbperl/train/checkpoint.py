@@ -45,7 +45,12 @@ def _serialise(payload: dict[str, Any]) -> bytes:
 
 def save_best(run_dir: Path, payload: dict[str, Any]) -> None:
     """``best.pt``: the state at the evaluation with the highest mean reward-task score so far."""
-    atomic_write_bytes(Path(run_dir) / CHECKPOINT_DIR / BEST, _serialise(payload))
+    path = Path(run_dir) / CHECKPOINT_DIR / BEST
+    try:
+        atomic_write_bytes(path, _serialise(payload))
+    except OSError as exc:
+        raise CheckpointError(f"cannot write checkpoint {path}: {exc.strerror or exc}; the previous one is intact "
+                              f"(free space, then `fbperl train --resume {run_dir}`)") from exc
 
 
 def save_checkpoint(run_dir: Path, step: int, payload: dict[str, Any], keep: int) -> Path:
@@ -56,8 +61,14 @@ def save_checkpoint(run_dir: Path, step: int, payload: dict[str, Any], keep: int
     directory = Path(run_dir) / CHECKPOINT_DIR
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / checkpoint_name(step)
-    atomic_write_bytes(path, _serialise(payload))
-    atomic_write_bytes(directory / LATEST, path.name.encode())
+    try:
+        atomic_write_bytes(path, _serialise(payload))
+        atomic_write_bytes(directory / LATEST, path.name.encode())
+    except OSError as exc:  # e.g. ENOSPC: the temp file is gone, `latest` still names the previous checkpoint
+        previous = latest_checkpoint(run_dir)
+        kept = f"{previous.name} is intact" if previous is not None else "no earlier checkpoint exists"
+        raise CheckpointError(f"cannot write checkpoint {path}: {exc.strerror or exc}; {kept} "
+                              f"(free space, then `fbperl train --resume {run_dir}`)") from exc
     for old in sorted(directory.glob("step_*.pt"))[:-keep] if keep > 0 else []:
         old.unlink(missing_ok=True)
     return path

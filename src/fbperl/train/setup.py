@@ -6,7 +6,8 @@ import logging
 
 import torch
 
-from fbperl.config import TrainConfig
+from fbperl.agents.fb import compile_mode
+from fbperl.config import TrainConfig, validate_for_device
 from fbperl.errors import ConfigError, DatasetError
 
 log = logging.getLogger("fbperl.train")
@@ -36,15 +37,34 @@ def auto_threads(net: str) -> int:
     return 1 if net == "demo" else physical_cores()
 
 
-def configure_torch(t: TrainConfig, device: torch.device, net: str = "thesis") -> None:
-    """Intra-op threads (``threads=0``: :func:`auto_threads`); TF32 on CUDA; determinism."""
+def configure_torch(t: TrainConfig, device: torch.device, net: str = "thesis") -> dict[str, object]:
+    """Threads, TF32, determinism and compile settings for one run; logs (INFO) and returns the effective ones.
+
+    CPU: ``threads`` intra-op threads (``threads=0``: :func:`auto_threads`); TF32, ``data_on_device`` and
+    CUDA graphs do not apply (``cuda_graphs=true`` is refused). CUDA: TF32 matrix products and
+    convolutions when ``tf32`` (the default), the dataset resident on the GPU when ``data_on_device``
+    (the default). ``compile`` stays off by default everywhere: it pays only after minutes of compilation.
+    """
+    validate_for_device(t, device.type)
+    settings: dict[str, object] = {"device": str(device)}
     if device.type == "cpu":
         torch.set_num_threads(t.threads or auto_threads(net))
+        settings["threads"] = torch.get_num_threads()
     if device.type == "cuda":
         torch.backends.cuda.matmul.allow_tf32 = t.tf32
         torch.backends.cudnn.allow_tf32 = t.tf32
+        settings.update(gpu=torch.cuda.get_device_name(device), tf32=t.tf32, data_on_device=t.data_on_device)
     if t.deterministic:
         torch.use_deterministic_algorithms(True, warn_only=True)
+    if t.compile and t.deterministic:
+        # compiled dropout then draws its masks from torch's generator, as eager does (slower)
+        import torch._inductor.config as inductor_config
+
+        inductor_config.fallback_random = True
+    settings.update(autocast=t.autocast, compile=(compile_mode(t, device) or "default") if t.compile else False,
+                    cuda_graphs=t.cuda_graphs, deterministic=t.deterministic)
+    log.info("torch settings: %s", ", ".join(f"{k}={v}" for k, v in settings.items()))
+    return settings
 
 
 def eval_tasks_for(dataset, domain: str) -> list[str]:
@@ -56,7 +76,8 @@ def eval_tasks_for(dataset, domain: str) -> list[str]:
     if not tasks:
         raise DatasetError(
             f"{dataset.path}: no task rewards relabelled, so zero-shot evaluation cannot infer z; run "
-            f"`fbperl data relabel {dataset.path} --task all` (or train with eval_episodes=0)")
+            f"`fbperl data relabel {dataset.path} {' '.join(f'--task {t}' for t in list_tasks(domain))}` "
+            "(or train with eval_episodes=0)")
     if missing:
         log.warning("not evaluating %s: not relabelled in %s", ", ".join(missing), dataset.path)
     return tasks

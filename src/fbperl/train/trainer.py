@@ -70,7 +70,7 @@ class Trainer:
         return {"step": self.step, "agent": self.agent.state_dict(), "sampler": self.sampler.state_dict(),
                 "rng": ckpt.rng_state(), "guard": self.guard.state_dict(), "best_score": self.best_score,
                 "blowups": self.blowups, "acc": {k: v.cpu() for k, v in self._acc.items()},
-                "acc_count": self._acc_count, "last_scores": self.last_scores}
+                "acc_count": self._acc_count, "last_scores": self.last_scores, "config": self.cfg.to_dict()}
 
     def restore(self, payload: dict) -> None:
         self.step = payload["step"]
@@ -161,7 +161,7 @@ class Trainer:
         for task, ro in rollouts.items():
             for r in ro.results:
                 self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,
-                                     "return": r.ret, "success": r.success})
+                                     "return": r.ret, "success": r.success, "distance": r.distance})
         self.last_scores = summarise(rollouts)
         self.sinks.scalars(self.step, self.last_scores, prefix="eval")
         reward_scores = [v for k, v in self.last_scores.items() if not k.startswith("goal:")]

@@ -63,15 +63,21 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
 def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int = 0,
             episode_length: int | None = None, task: str | None = None, resume: bool = False,
             overwrite: bool = False, n_envs: int = 4, threads: int | None = None,
-            options: dict[str, Any] | None = None, progress: bool | None = None, command: str | None = None) -> Path:
-    """Explore ``domain`` with ``algo`` until the dataset at ``out`` holds ``transitions`` rows."""
+            options: dict[str, Any] | None = None, progress: bool | None = None, command: str | None = None,
+            start: str = "default") -> Path:
+    """Explore ``domain`` with ``algo`` until the dataset at ``out`` holds ``transitions`` rows.
+
+    ``start`` picks where episodes begin (``fbperl.envs.starts``): the task's own start, or for the
+    maze ``anywhere`` (at rest, uniform over all four rooms)."""
     import torch
 
     from fbperl.data.dataset import check_task_names
     from fbperl.envs import domain_spec
+    from fbperl.envs.starts import start_sampler
     from fbperl.errors import ConfigError
 
     spec = domain_spec(domain)
+    start_sampler(spec.name, start)  # an unknown start name fails before anything is written
     task = check_task_names(domain, [task or spec.default_task])[0]
     episode_length = int(episode_length or spec.episode_length)
     if not 1 <= episode_length <= spec.episode_length:
@@ -84,7 +90,7 @@ def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int
         with torch.random.fork_rng(devices=[]):  # the caller's torch RNG state is left as it was
             _collect_into(domain, algo, transitions, out, seed=seed, episode_length=episode_length, task=task,
                           resume=resume, overwrite=overwrite, n_envs=n_envs, options=options, progress=progress,
-                          command=command)
+                          command=command, start=start)
     finally:
         torch.set_num_threads(threads_before)
     return Path(out)
@@ -92,14 +98,14 @@ def collect(domain: str, algo: str, transitions: int, out: str | Path, seed: int
 
 def _collect_into(domain: str, algo: str, transitions: int, out: str | Path, *, seed: int, episode_length: int,
                   task: str, resume: bool, overwrite: bool, n_envs: int, options: dict[str, Any] | None,
-                  progress: bool | None, command: str | None) -> None:
+                  progress: bool | None, command: str | None, start: str = "default") -> None:
     """The body of ``collect`` once its arguments are checked: explorer, writer, loop."""
     from fbperl.envs import domain_spec
 
     spec = domain_spec(domain)
     explorer = make_explorer(algo, domain, seed, options)
     collection = {"algo": algo, "seed": seed, "episode_length": episode_length, "task": task,
-                  "n_envs": n_envs, "target_transitions": transitions,
+                  "start": start, "n_envs": n_envs, "target_transitions": transitions,
                   "config": asdict(explorer.config) if explorer.config is not None else {}}
     writer = DatasetWriter(out, domain, collector=algo, command=command, overwrite=overwrite, resume=resume,
                            keep_partial=True, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim),
@@ -110,7 +116,8 @@ def _collect_into(domain: str, algo: str, transitions: int, out: str | Path, *, 
         plan = EpisodePlan(transitions - writer.transitions, episode_length, start_index=writer.episodes)
         already, started = writer.transitions, time.perf_counter()
         try:
-            run_collection(domain, task, seed, explorer, writer, plan, n_envs=n_envs, progress=progress)
+            run_collection(domain, task, seed, explorer, writer, plan, n_envs=n_envs, progress=progress,
+                           start=start)
             seconds = time.perf_counter() - started
             rate = (transitions - already) / max(seconds, 1e-9)
             writer.extra_meta["collection"].update(seconds=round(seconds, 2), transitions_per_second=round(rate, 1))

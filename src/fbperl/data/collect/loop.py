@@ -63,9 +63,12 @@ def restore_explorer(explorer: Explorer, writer: DatasetWriter) -> None:
 
 
 def run_collection(domain: str, task: str, seed: int, explorer: Explorer, writer: DatasetWriter,
-                   plan: EpisodePlan, n_envs: int = 4, progress: bool | None = None) -> None:
+                   plan: EpisodePlan, n_envs: int = 4, progress: bool | None = None, start: str = "default") -> None:
     """Step ``n_envs`` environments with ``explorer`` until ``plan`` is used up."""
     from fbperl.envs import make_env
+    from fbperl.envs.starts import start_sampler
+
+    sampler = start_sampler(domain, start)
 
     if writer.episodes:
         restore_explorer(explorer, writer)
@@ -74,7 +77,7 @@ def run_collection(domain: str, task: str, seed: int, explorer: Explorer, writer
     envs, episodes = {}, {}
     for slot in range(max(1, n_envs)):
         envs[slot] = make_env(domain, task, seed=int(seeds[slot]))
-        _start_episode(slot, envs[slot], explorer, plan, episodes)
+        _start_episode(slot, envs[slot], explorer, plan, episodes, sampler, seed)
     bar = progress_bar(total=total, initial=writer.transitions, desc=f"collect {domain} {explorer.name}",
                        unit="step", progress=progress, smoothing=0.05)
     started, done_at_start = time.perf_counter(), writer.transitions
@@ -95,17 +98,23 @@ def run_collection(domain: str, task: str, seed: int, explorer: Explorer, writer
                     bar.update(writer.transitions - bar.n)
                     rate = (writer.transitions - done_at_start) / max(time.perf_counter() - started, 1e-9)
                     bar.set_postfix(steps_per_s=f"{rate:.0f}", **explorer.stats())
-                    _start_episode(slot, envs[slot], explorer, plan, episodes)
+                    _start_episode(slot, envs[slot], explorer, plan, episodes, sampler, seed)
     (writer.partial / STATE_FILE).unlink(missing_ok=True)
     for env in envs.values():
         env.close()
 
 
-def _start_episode(slot: int, env, explorer: Explorer, plan: EpisodePlan, episodes: dict) -> None:
+def _start_episode(slot: int, env, explorer: Explorer, plan: EpisodePlan, episodes: dict, sampler=None,
+                   seed: int = 0) -> None:
     item = plan.next()
     if item is None:
         return
-    episodes[slot] = EpisodeRecord(length=item[1], observations=[env.reset()])
+    obs = env.reset()
+    if sampler is not None:  # drawn per episode index, so a resumed collection continues identically
+        from fbperl.envs.starts import place_at_start
+
+        obs = place_at_start(env, sampler(np.random.default_rng([seed, item[0]])))
+    episodes[slot] = EpisodeRecord(length=item[1], observations=[obs])
     explorer.begin_episode(slot)
 
 

@@ -1,0 +1,189 @@
+"""Bad datasets through the CLI: one error line naming file and problem, exit 2, nothing written.
+
+Already proven elsewhere (and listed in RELIABILITY.md, not repeated here): truncated / non-zip
+``.npz``, ``.npz`` without ``physics``, import into a domain of other dims, NaN in an imported
+observation, a flipped byte in ``action.npy``, a truncated ``.npy`` and a broken meta.json under
+``data info`` — all in tests/data/test_data_errors.py.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fbperl.data import Dataset
+from fbperl.data.synthetic import write_exorl_episode, write_synthetic_dataset
+from fbperl.data.writer import DatasetWriter
+from fbperl.errors import DatasetError
+from tests.reliability.conftest import (
+    assert_nothing_written,
+    assert_one_line_error,
+    cli,
+    cli_subprocess,
+    import_args,
+    rewrite_array,
+    synthetic_episode,
+    train_args,
+    tree_digest,
+)
+
+
+# ----------------------------------------------------------------------------- truncated files
+def test_training_on_a_truncated_array_is_refused_before_the_run_folder_exists(tmp_path, dataset_copy):
+    file = dataset_copy / "observation.npy"
+    file.write_bytes(file.read_bytes()[:-100])
+    run = tmp_path / "run"
+    result = cli_subprocess(*train_args(dataset_copy, run, "steps=10"))
+    assert_one_line_error(result.returncode, result.stderr, "observation.npy", "truncated", "expected")
+    assert_nothing_written(run)
+
+
+def test_truncated_npz_in_the_middle_of_an_import_leaves_nothing(capsys, tmp_path, exorl_buffer):
+    """The first episodes are already written when the bad one is reached: the .partial is removed."""
+    middle = sorted(exorl_buffer.glob("*.npz"))[1]
+    middle.write_bytes(middle.read_bytes()[:200])
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(exorl_buffer, out))
+    assert_one_line_error(rc, err, middle.name, "corrupt or truncated")
+    assert_nothing_written(out)
+
+
+# ----------------------------------------------------------------------------- missing keys
+@pytest.mark.parametrize("key", ["observation", "action"])
+def test_npz_missing_a_required_key(capsys, tmp_path, exorl_buffer, key):
+    file = sorted(exorl_buffer.glob("*.npz"))[-1]
+    episode = {k: v for k, v in synthetic_episode(20, 7).items() if k != key}
+    np.savez_compressed(file, **episode)
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(exorl_buffer, out))
+    assert_one_line_error(rc, err, file.name, f"missing key(s) {key}")
+    assert_nothing_written(out)
+
+
+@pytest.mark.parametrize("drop, message", [
+    (("arrays", "episode"), "lists no 'episode' array"),
+    (("arrays", "discount"), "lists no 'discount' array"),
+    (("obs_dim",), "missing key 'obs_dim'"),
+    (("domain",), "missing key 'domain'"),
+    (("arrays", "action", "sha256"), "array 'action' has no 'sha256'"),
+])
+def test_meta_json_missing_a_key(capsys, tmp_path, dataset_copy, drop, message):
+    meta = json.loads((dataset_copy / "meta.json").read_text())
+    holder = meta
+    for key in drop[:-1]:
+        holder = holder[key]
+    del holder[drop[-1]]
+    (dataset_copy / "meta.json").write_text(json.dumps(meta))
+    rc, err = cli(capsys, "data", "info", dataset_copy)
+    assert_one_line_error(rc, err, "meta.json", message)
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(dataset_copy, run, "steps=10"))
+    assert_one_line_error(rc, err, message)
+    assert_nothing_written(run)
+
+
+def test_task_listed_without_its_reward_array(capsys, dataset_copy):
+    meta = json.loads((dataset_copy / "meta.json").read_text())
+    del meta["arrays"]["reward_reach_top_left"]
+    (dataset_copy / "meta.json").write_text(json.dumps(meta))
+    rc, err = cli(capsys, "data", "info", dataset_copy)
+    assert_one_line_error(rc, err, "task 'reach_top_left' has no 'reward_reach_top_left' array")
+
+
+# ----------------------------------------------------------------------------- dims
+def test_training_on_a_dataset_whose_dims_do_not_fit_its_domain(capsys, tmp_path):
+    data = write_synthetic_dataset(tmp_path / "wide", "point_mass_maze", 200, (5, 2, 4), episode_length=50)
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(data, run, "steps=10"))
+    assert_one_line_error(rc, err, "has obs/action dims (5, 2)", "domain 'point_mass_maze' needs (4, 2)")
+    assert_nothing_written(run)
+
+
+def test_relabelling_physics_of_the_wrong_width_writes_nothing(capsys, tmp_path):
+    data = write_synthetic_dataset(tmp_path / "phys", "point_mass_maze", 100, (4, 2, 7), episode_length=50)
+    before = tree_digest(data)
+    rc, err = cli(capsys, "data", "relabel", data, "--task", "reach_top_left", "--quiet")
+    assert_one_line_error(rc, err, "physics state has shape (7,), expected (4,)")
+    assert tree_digest(data) == before
+
+
+def test_meta_dims_that_contradict_the_arrays(capsys, dataset_copy):
+    meta = json.loads((dataset_copy / "meta.json").read_text())
+    meta["obs_dim"] = 7
+    (dataset_copy / "meta.json").write_text(json.dumps(meta))
+    rc, err = cli(capsys, "data", "info", dataset_copy)
+    assert_one_line_error(rc, err, "has shape (1000, 4)", "need (1000, 7)")
+
+
+def test_import_with_a_walker_sized_episode_among_maze_ones(capsys, tmp_path, exorl_buffer):
+    write_exorl_episode(exorl_buffer, 3, synthetic_episode(20, 3, dims=(24, 6, 18)))
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(exorl_buffer, out))
+    assert_one_line_error(rc, err, "_3_20.npz", "observation has shape (21, 24)", "(rows, 4)")
+    assert_nothing_written(out)
+
+
+# ----------------------------------------------------------------------------- NaN / Inf
+@pytest.mark.parametrize("key, bad", [("action", np.nan), ("action", -np.inf), ("physics", np.nan)])
+def test_import_refuses_non_finite_values(capsys, tmp_path, exorl_buffer, key, bad):
+    file = sorted(exorl_buffer.glob("*.npz"))[-1]
+    episode = synthetic_episode(20, 11)
+    episode[key][12, 0] = bad
+    np.savez_compressed(file, **episode)
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(exorl_buffer, out))
+    assert_one_line_error(rc, err, file.name, f"{key} has NaN/Inf values (first at row 12)")
+    assert_nothing_written(out)
+
+
+@pytest.mark.parametrize("name", ["observation", "action"])
+def test_training_refuses_non_finite_data_before_the_run_folder_exists(capsys, tmp_path, dataset_copy, name):
+    """Data with consistent checksums but NaN rows (written by a foreign tool): refused with the row."""
+    values = np.load(dataset_copy / f"{name}.npy")
+    values[321, 0] = np.nan if name == "observation" else np.inf
+    rewrite_array(dataset_copy, name, values)
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(dataset_copy, run, "steps=10"))
+    assert_one_line_error(rc, err, f"{name}.npy", "NaN/Inf", "row 321")
+    assert_nothing_written(run)
+    rc, err = cli(capsys, "data", "info", dataset_copy, "--verify")
+    assert_one_line_error(rc, err, f"{name}.npy", "NaN/Inf")
+
+
+def test_writer_refuses_a_non_finite_episode_and_removes_its_partial_folder(tmp_path):
+    out = tmp_path / "ds"
+    good, bad = synthetic_episode(10, 0), synthetic_episode(10, 1)
+    bad["observation"][4, 1] = np.nan
+    with pytest.raises(DatasetError, match=r"episode 1: observation has NaN/Inf values \(first at row 4\)"):
+        with DatasetWriter(out, "point_mass_maze", dims=(4, 2, 4)) as writer:
+            for episode in (good, bad):
+                writer.add_episode(episode["observation"], episode["action"][1:], episode["physics"][1:])
+    assert_nothing_written(out)
+
+
+# ----------------------------------------------------------------------------- checksums
+@pytest.mark.parametrize("name", ["observation", "next_observation", "physics", "episode", "discount",
+                                  "reward_reach_bottom_left"])
+def test_one_flipped_byte_in_any_array_fails_verify(capsys, dataset_copy, name):
+    file = dataset_copy / f"{name}.npy"
+    data = bytearray(file.read_bytes())
+    offset = 128 + int(np.random.default_rng(len(name)).integers(len(data) - 128))
+    data[offset] ^= 0x10
+    file.write_bytes(bytes(data))
+    rc, err = cli(capsys, "data", "info", dataset_copy, "--verify")
+    assert_one_line_error(rc, err, f"{name}.npy", "checksum mismatch")
+
+
+def test_flipped_byte_in_an_npy_header(capsys, dataset_copy):
+    file = dataset_copy / "action.npy"
+    data = bytearray(file.read_bytes())
+    data[data.index(b"'shape': (") + 10] ^= 0x02  # '1000' -> '3000'
+    file.write_bytes(bytes(data))
+    rc, err = cli(capsys, "data", "info", dataset_copy)
+    assert_one_line_error(rc, err, "action.npy", "header says float32 (3000, 2), meta.json says float32 (1000, 2)")
+
+
+def test_dataset_still_opens_after_the_failures_above(maze_data):
+    assert len(Dataset.open(maze_data, verify=True)) == 1000  # the session dataset was never touched
