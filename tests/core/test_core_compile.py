@@ -26,12 +26,7 @@ CUDA_GRAPHS_ON_CPU = ("cuda_graphs=true needs a CUDA device; this run's device i
                       "(use cuda_graphs=false, or device=cuda on a machine with a GPU)")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _agent(agent_name: str, compile_: bool):

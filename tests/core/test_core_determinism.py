@@ -13,12 +13,7 @@ from fbperl.config import set_key
 OBS_DIM, ACTION_DIM, BATCH, UPDATES = 6, 3, 64, 20
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def train(agent_name: str, seed: int) -> tuple[torch.Tensor, torch.Tensor]:

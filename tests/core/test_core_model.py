@@ -23,12 +23,7 @@ OBS_DIM, ACTION_DIM, Z_DIM = 5, 3, 8
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "core.md"
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def make_model(agent_name: str = "fbperl-light", discrete: bool = False, seed: int = 0, **arch) -> FBModel:
