@@ -188,26 +188,37 @@ def check_partial_dataset(out: Path) -> None:
             assert (partial / f"{name}.npy").stat().st_size >= HEADER_BYTES + progress["transitions"] * row_bytes
 
 
+def kill_repeatedly(argv_for, partial: Path, out: Path, points, after_kill) -> tuple[bool, int]:
+    """For each (episodes, delay) point: start ``fbperl *argv_for(attempt)``, SIGKILL it once ``partial``
+    holds that many episodes (plus delay), check what it left, then ``after_kill()`` if a partial folder
+    is there. Returns (an attempt finished before its kill point, number of kills)."""
+    kills = 0
+    for i, (count, delay) in enumerate(points):
+        proc = popen_fbperl(*argv_for(i))
+        if not kill_when(proc, lambda count=count: progress_episodes(partial) >= count, delay):
+            assert proc.returncode == 0, proc.stderr.read().decode()
+            return True, kills
+        kills += 1
+        check_partial_dataset(out)
+        if partial.exists():
+            after_kill()
+    return False, kills
+
+
 def collect_with_kills(capsys, tmp_path: Path, argv: list[str], n: int, episode_length: int, points) -> int:
     out = tmp_path / "maze"
     partial = tmp_path / "maze.partial"
     argv = [*argv, "--transitions", str(n), "--episode-length", str(episode_length), "--out", str(out), "--quiet"]
     episodes = n // episode_length
-    finished, kills = False, 0
-    for i, (count, delay) in enumerate(points):
-        proc = popen_fbperl(*argv, *(["--resume"] if i else []))
-        if not kill_when(proc, lambda count=count: progress_episodes(partial) >= count, delay):
-            assert proc.returncode == 0, proc.stderr.read().decode()
-            finished = True
-            break
-        kills += 1
-        check_partial_dataset(out)
-        if partial.exists():  # without --resume the leftover is refused and left as it is
-            before = tree_digest(partial)
-            rc, err = cli(capsys, *argv)
-            assert_one_line_error(rc, err, "maze.partial", "left by an interrupted run", "--resume")
-            assert tree_digest(partial) == before
 
+    def refused_unchanged():  # without --resume the leftover is refused and left as it is
+        before = tree_digest(partial)
+        rc, err = cli(capsys, *argv)
+        assert_one_line_error(rc, err, "maze.partial", "left by an interrupted run", "--resume")
+        assert tree_digest(partial) == before
+
+    finished, kills = kill_repeatedly(lambda i: [*argv, *(["--resume"] if i else [])], partial, out, points,
+                                      refused_unchanged)
     if not finished:
         rc, err = cli(capsys, *argv, "--resume")
         assert rc == 0, err
@@ -244,21 +255,15 @@ def test_import_killed_three_times_is_refusable_then_complete(capsys, tmp_path):
     buffer = write_buffer(tmp_path / "exorl" / "point_mass_maze" / "rnd" / "buffer", IMPORT_EPISODES,
                           length=IMPORT_LENGTH)
     out, partial = tmp_path / "ds", tmp_path / "ds.partial"
-    finished, kills = False, 0
-    for i, (count, delay) in enumerate(kill_points(IMPORT_EPISODES, SEED + 2)):
-        proc = popen_fbperl(*import_args(buffer, out, *(["--overwrite"] if i else [])))
-        if not kill_when(proc, lambda count=count: progress_episodes(partial) >= count, delay):
-            assert proc.returncode == 0, proc.stderr.read().decode()
-            finished = True
-            break
-        kills += 1
-        check_partial_dataset(out)
-        if partial.exists():
-            rc, err = cli(capsys, *import_args(buffer, out))
-            assert_one_line_error(rc, err, "ds.partial", "left by an interrupted run", "--overwrite")
-            rc, err = cli(capsys, "data", "info", out)
-            assert_one_line_error(rc, err, "dataset does not exist", "unfinished write")
 
+    def refused_and_reported():
+        rc, err = cli(capsys, *import_args(buffer, out))
+        assert_one_line_error(rc, err, "ds.partial", "left by an interrupted run", "--overwrite")
+        rc, err = cli(capsys, "data", "info", out)
+        assert_one_line_error(rc, err, "dataset does not exist", "unfinished write")
+
+    finished, kills = kill_repeatedly(lambda i: import_args(buffer, out, *(["--overwrite"] if i else [])), partial,
+                                      out, kill_points(IMPORT_EPISODES, SEED + 2), refused_and_reported)
     if not finished:
         rc, err = cli(capsys, *import_args(buffer, out, "--overwrite"))
         assert rc == 0, err
