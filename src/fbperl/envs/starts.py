@@ -14,6 +14,7 @@ import numpy as np
 
 from fbperl.errors import UnknownNameError
 
+
 def _maze_samplers() -> dict[str, Callable[[np.random.Generator], np.ndarray]]:
     from fbperl.envs.maze import sample_free_position
 
@@ -24,17 +25,20 @@ def _maze_samplers() -> dict[str, Callable[[np.random.Generator], np.ndarray]]:
 _LOADERS = {"point_mass_maze": _maze_samplers}
 
 
+def _samplers(domain: str) -> dict[str, Callable[[np.random.Generator], np.ndarray]]:
+    return _LOADERS[domain]() if domain in _LOADERS else {}
+
+
 def start_names(domain: str) -> list[str]:
     """The start distributions ``domain`` supports, ``default`` first."""
-    extra = sorted(_LOADERS[domain]()) if domain in _LOADERS else []
-    return ["default", *extra]
+    return ["default", *sorted(_samplers(domain))]
 
 
 def start_sampler(domain: str, name: str) -> Callable[[np.random.Generator], np.ndarray] | None:
     """rng -> qpos for ``name`` on ``domain``; None for ``default`` (the task's own reset)."""
     if name == "default":
         return None
-    samplers = _LOADERS[domain]() if domain in _LOADERS else {}
+    samplers = _samplers(domain)
     if name not in samplers:
         raise UnknownNameError(f"start distribution for {domain}", name, start_names(domain))
     return samplers[name]
