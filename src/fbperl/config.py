@@ -83,6 +83,10 @@ class NetworkConfig:
     actor_hidden_dim: int = 1024
     o_hidden_dim: int = 1024
     o_layers: int = 2
+    # inputs (not in SPEC/thesis; defaults keep the literal networks): standardise observations with the
+    # training data's statistics inside F, B, actor and O; feed B only the domain's goal space (maze: x, y)
+    obs_norm: bool = False
+    b_input: Literal["observation", "goal"] = "observation"
 
 
 @dataclass
@@ -95,6 +99,8 @@ class TrainConfig:
     log_every: int = 1_000
     eval_every: int = 100_000
     eval_episodes: int = 10
+    # maze goals: from the task's top-left start (goal:NAME), from random free positions (goal_anywhere:NAME), or both
+    eval_goal_starts: Literal["default", "anywhere", "both"] = "both"
     eval_workers: int = 0  # 0: evaluation envs in-process; >0: subprocess pool
     z_inference_states: int = 10_000
     checkpoint_every: int = 100_000
@@ -109,6 +115,7 @@ class TrainConfig:
     stop_on_blowup: bool = False
     blowup_factor: float = 100.0  # warn when |F.z| > factor / (1 - gamma) or FB loss > factor x running median
     dataset_subset: int = 0  # train on a deterministic whole-episode subset of this many transitions; 0 = all
+    label: str = ""  # a name for this configuration in reports ("fb:label"); sweep variants set it
 
 
 SECTIONS: dict[str, type] = {"agent": AgentConfig, "arch": NetworkConfig, "train": TrainConfig}
@@ -317,15 +324,31 @@ def _flatten_yaml(data: dict[str, Any]) -> list[tuple[str, Any]]:
     return sorted(items, key=lambda kv: kv[0] != "net")
 
 
+def domain_defaults(domain: str | None) -> list[tuple[str, Any]]:
+    """The config keys a domain sets (e.g. the maze's discount 0.99 and z_dim 100); [] for None."""
+    if domain is None:
+        return []
+    from fbperl.envs.registry import domain_spec
+
+    return list(domain_spec(domain).agent_defaults)
+
+
 def resolve_config(
     agent: str,
     yaml_file: str | Path | None = None,
     overrides: list[str] | None = None,
+    domain: str | None = None,
 ) -> Config:
-    """Agent preset -> YAML file -> key=value overrides; returns a validated :class:`Config`."""
+    """Agent preset -> domain defaults -> YAML file -> key=value overrides; a validated :class:`Config`.
+
+    ``domain`` (the dataset's) applies that domain's :func:`domain_defaults`; every later source wins,
+    so the thesis-literal values stay one key away (e.g. ``discount=0.98 z_dim=50`` on the maze).
+    """
     from fbperl.agents.registry import agent_preset
 
     cfg = agent_preset(agent)
+    for key, value in domain_defaults(domain):
+        set_key(cfg, key, value)
     if yaml_file is not None:
         data = load_yaml(yaml_file)
         data.pop("agent_name", None)

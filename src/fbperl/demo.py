@@ -93,7 +93,7 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
     out_dir.mkdir(parents=True, exist_ok=True)
     data_path = _ensure_dataset(out_dir / "data" / f"maze-{settings.collector}-{settings.start}-{settings.transitions}",
                                 settings, progress)
-    cfg = resolve_config(settings.agent, overrides=settings.overrides())
+    cfg = resolve_config(settings.agent, overrides=settings.overrides(), domain=DOMAIN)
     run_dir = out_dir / "run"
     result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
     dataset = Dataset.open(data_path)

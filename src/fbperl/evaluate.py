@@ -16,12 +16,25 @@ from fbperl.data import Dataset
 from fbperl.envs import VectorEnv, list_tasks
 
 GOAL_EVAL_TASK = "reach_top_left"  # any maze task: goal episodes score by distance, not by its reward
+GOAL_PREFIX = "goal:"  # maze goals from the task's top-left start (the thesis's goal evaluation)
+GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goals from rest at a uniform free position (the playground's case)
+GOAL_STARTS = {"default": GOAL_PREFIX, "anywhere": GOAL_ANYWHERE_PREFIX}
+
+
+def goal_starts(setting: str) -> tuple[str, ...]:
+    """The ``eval_goal_starts`` config value -> the start distributions of the goal evaluation."""
+    return ("default", "anywhere") if setting == "both" else (setting,)
+
+
+def is_goal_task(name: str) -> bool:
+    """True for a goal-reaching evaluation entry (``goal:NAME`` or ``goal_anywhere:NAME``)."""
+    return name.startswith((GOAL_PREFIX, GOAL_ANYWHERE_PREFIX))
 
 
 @dataclass
 class EpisodeResult:
     task: str
-    kind: str  # "reward" or "goal"
+    kind: str  # "reward", "goal" (from the task's start) or "goal_anywhere" (from a random free position)
     episode: int
     ret: float
     success: float | None = None  # goal episodes: 1 if the final state is within the goal radius
@@ -58,17 +71,28 @@ def reward_task_z(model, dataset: Dataset, task: str, rows: np.ndarray) -> torch
 @torch.no_grad()
 def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch.Tensor | None = None,
             goal_obs: np.ndarray | None = None, workers: int = 0, record: bool = False,
-            max_steps: int | None = None) -> Rollout:
-    """Run ``episodes`` episodes in parallel with z fixed (reward task) or inferred from a goal."""
-    kind = "goal" if goal_obs is not None else "reward"
-    env_task = GOAL_EVAL_TASK if kind == "goal" and domain == "point_mass_maze" else task
+            max_steps: int | None = None, start: str = "default") -> Rollout:
+    """Run ``episodes`` episodes in parallel with z fixed (reward task) or inferred from a goal.
+
+    ``start``: ``default`` (the task's own reset) or a start distribution of
+    :mod:`fbperl.envs.starts` (``anywhere``: at rest at a seeded uniform free position).
+    """
+    from fbperl.envs.starts import start_sampler
+
+    is_goal = goal_obs is not None
+    kind = ("goal" if start == "default" else f"goal_{start}") if is_goal else "reward"
+    env_task = GOAL_EVAL_TASK if is_goal and domain == "point_mass_maze" else task
     device = model.device
+    sampler = start_sampler(domain, start)
     with VectorEnv(domain, env_task, num_envs=episodes, seed=seed, num_workers=workers) as envs:
         obs = envs.reset()
+        if sampler is not None:
+            rng = np.random.default_rng(seed + 20_011)
+            obs = envs.place(np.stack([sampler(rng) for _ in range(episodes)]))
         horizon = max_steps or _episode_length(domain)
         z_batch = None if z is None else z.to(device).expand(episodes, -1)
-        state_dependent = kind == "goal" and getattr(model, "goal_z_depends_on_state", False)
-        if kind == "goal":
+        state_dependent = is_goal and getattr(model, "goal_z_depends_on_state", False)
+        if is_goal:
             goal_t = torch.as_tensor(np.asarray(goal_obs, np.float32), device=device).expand(episodes, -1)
             if not state_dependent:
                 z_batch = model.infer_z_from_goal(goal_t)
@@ -80,7 +104,7 @@ def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch
             z_step = model.infer_z_from_goal(goal_t, obs=obs_t) if state_dependent else z_batch
             action = model.act(obs_t, z_step).cpu().numpy()
             obs, reward, done = envs.step(action)
-            if kind == "goal":
+            if is_goal:
                 reward = goal_reward(obs, goal_obs)
             returns += reward
             step_rewards.append(np.asarray(reward, dtype=np.float32))
@@ -92,10 +116,10 @@ def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch
     if domain == "point_mass_maze":
         from fbperl.envs.maze import REACH_TARGETS, goal_distance, goal_success
 
-        target = goal_obs[:2] if kind == "goal" else REACH_TARGETS.get(task)
+        target = goal_obs[:2] if is_goal else REACH_TARGETS.get(task)
         if target is not None:
             distance = [float(d) for d in np.atleast_1d(goal_distance(obs, target))]
-        if kind == "goal":
+        if is_goal:
             success = [float(goal_success(o, target)) for o in obs]
     results = [EpisodeResult(task, kind, i, float(returns[i]), None if success is None else success[i], distance[i])
                for i in range(episodes)]
@@ -121,41 +145,52 @@ def goal_reward(obs: np.ndarray, goal_obs: np.ndarray) -> np.ndarray:
 
 def evaluate(model, dataset: Dataset, domain: str, *, tasks: list[str] | None = None, episodes: int = 10,
              seed: int = 0, z_states: int = 10_000, goals: bool | None = None, workers: int = 0,
-             record: bool = False) -> dict[str, Rollout]:
-    """Zero-shot evaluation on reward tasks (z from labelled states) and, on the maze, on goals."""
+             record: bool = False, goal_starts: tuple[str, ...] = ("default", "anywhere")) -> dict[str, Rollout]:
+    """Zero-shot evaluation on reward tasks (z from labelled states) and, on the maze, on goals.
+
+    Maze goals run from each start of ``goal_starts``: ``default`` gives the ``goal:NAME`` entries
+    (from the task's top-left start), ``anywhere`` the ``goal_anywhere:NAME`` ones (from rest at a
+    uniform free position). Asking for ``goal:NAME`` or ``goal_anywhere:NAME`` in ``tasks`` runs that one.
+    """
     tasks = list(tasks) if tasks is not None else list_tasks(domain)
     was_training = getattr(model, "training", False)
     if was_training:
         model.eval()  # once for the whole evaluation: no dropout, no per-step mode switching
     try:
-        return _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record)
+        return _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record,
+                               goal_starts)
     finally:
         if was_training:
             model.train()
 
 
-def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record):
+def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record, goal_starts):
     rows = labelled_indices(dataset, z_states, seed)
     out: dict[str, Rollout] = {}
     for i, task in enumerate(tasks):
-        if task.startswith("goal:"):
+        if is_goal_task(task):
             continue
         z = reward_task_z(model, dataset, task, rows)
         out[task] = rollout(model, domain, task, episodes, seed=seed * 1000 + i, z=z, workers=workers, record=record)
     if goals is None:
         goals = domain == "point_mass_maze" and tasks == list_tasks(domain)
-    goal_names = [t[5:] for t in tasks if t.startswith("goal:")]
-    if goals or goal_names:
+    asked = [(start, t[len(prefix):]) for t in tasks for start, prefix in GOAL_STARTS.items() if t.startswith(prefix)]
+    if goals and not asked:
+        from fbperl.envs.maze import GOALS
+
+        asked = [(start, name) for start in goal_starts for name in GOALS]
+    if asked:
         from fbperl.envs.maze import GOALS, goal_observation
 
-        for j, name in enumerate(goal_names or list(GOALS)):
+        for start, name in asked:
             if name not in GOALS:
                 from fbperl.errors import UnknownNameError
 
                 raise UnknownNameError("maze goal", name, GOALS)
-            goal = goal_observation(GOALS[name])
-            out[f"goal:{name}"] = rollout(model, domain, f"goal:{name}", max(1, episodes // 2),
-                                          seed=seed * 1000 + 500 + j, goal_obs=goal, workers=workers, record=record)
+            j = list(GOALS).index(name) + (0 if start == "default" else 100)
+            task = GOAL_STARTS[start] + name
+            out[task] = rollout(model, domain, task, max(1, episodes // 2), seed=seed * 1000 + 500 + j,
+                                goal_obs=goal_observation(GOALS[name]), workers=workers, record=record, start=start)
     return out
 
 

@@ -37,7 +37,7 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
     from fbperl.envs import domain_spec
 
     spec = domain_spec(info["domain"])
-    agent = make_agent(cfg, spec.obs_dim, spec.action_dim, device=device)
+    agent = make_agent(cfg, spec.obs_dim, spec.action_dim, device=device, domain=info["domain"])
     agent.load_state_dict(ckpt.load_checkpoint(path)["agent"])
     return agent.model.eval(), info, cfg
 
@@ -61,7 +61,7 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
     """Evaluate and write a CSV (step, task, kind, episode, return, success); returns (path, scores)."""
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
-    from fbperl.evaluate import evaluate, summarise
+    from fbperl.evaluate import evaluate, is_goal_task, summarise
     from fbperl.rundir import atomic_write_bytes
 
     if episodes <= 0:
@@ -75,7 +75,7 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
     domain = info["domain"]
     valid = list_tasks(domain)
     for task in tasks or []:
-        if not task.startswith("goal:") and task not in valid:
+        if not is_goal_task(task) and task not in valid:
             from fbperl.errors import UnknownNameError
 
             raise UnknownNameError(f"task of {domain}", task, valid)

@@ -21,8 +21,9 @@ import torch
 from torch import nn
 
 from fbperl.config import NetworkConfig
-from fbperl.errors import CheckpointError
+from fbperl.errors import CheckpointError, ConfigError
 from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
+from fbperl.nets.inputs import set_input_statistics, with_input
 from fbperl.nets.mlp import project_to_sphere
 
 MODEL_WEIGHTS = "model.safetensors"
@@ -41,17 +42,20 @@ class ModelSpec:
     arch: NetworkConfig
     discrete_policy: str = "argmax"
     softmax_temperature: float = 0.1
+    b_input_indices: list[int] | None = None  # B sees obs[..., indices] (arch.b_input=goal); None: all of obs
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_config(cls, cfg, obs_dim: int, action_dim: int, discrete: bool) -> "ModelSpec":
-        """The spec an agent's config implies for a domain's dimensions."""
+    def from_config(cls, cfg, obs_dim: int, action_dim: int, discrete: bool,
+                    domain: str | None = None) -> "ModelSpec":
+        """The spec an agent's config implies for a domain's dimensions (``domain``: for ``b_input=goal``)."""
         a = cfg.agent
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
-                   softmax_temperature=a.softmax_temperature)
+                   softmax_temperature=a.softmax_temperature,
+                   b_input_indices=goal_space_indices(cfg.arch.b_input, domain, obs_dim))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":
@@ -60,29 +64,57 @@ class ModelSpec:
         return cls(**data)
 
 
+def goal_space_indices(b_input: str, domain: str | None, obs_dim: int) -> list[int] | None:
+    """The observation indices B reads: None (all) for ``observation``, the domain's goal space for ``goal``."""
+    if b_input == "observation":
+        return None
+    from fbperl.envs.registry import domain_spec
+
+    if domain is None:
+        raise ConfigError("b_input=goal needs the dataset's domain (its goal space)")
+    spec = domain_spec(domain)
+    if spec.goal_indices is None:
+        raise ConfigError(f"b_input=goal: domain {domain!r} defines no goal space; use b_input=observation")
+    if spec.obs_dim != obs_dim:
+        raise ConfigError(f"b_input=goal: domain {domain!r} observations have {spec.obs_dim} dimensions, "
+                          f"the data {obs_dim}")
+    return list(spec.goal_indices)
+
+
 def build_forward(spec: ModelSpec) -> nn.Module:
     a = spec.arch
     if a.f_arch == "mlp":
-        return ForwardMLP(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
-                          a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, spec.q_heads)
-    return ForwardTransformer(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
-                              a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, a.f_heads,
-                              a.f_dropout, tokens=a.f_tokens, heads=spec.q_heads)
+        def make(obs_dim):
+            return ForwardMLP(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                              a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, spec.q_heads)
+    else:
+        def make(obs_dim):
+            return ForwardTransformer(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                                      a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, a.f_heads,
+                                      a.f_dropout, tokens=a.f_tokens, heads=spec.q_heads)
+    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
 
 
 def build_backward(spec: ModelSpec) -> nn.Module:
     a = spec.arch
     if a.b_arch == "mlp":
-        return BackwardMLP(spec.obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers)
-    return BackwardTransformer(spec.obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers, a.b_heads, a.b_dropout)
+        def make(obs_dim):
+            return BackwardMLP(obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers)
+    else:
+        def make(obs_dim):
+            return BackwardTransformer(obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers, a.b_heads, a.b_dropout)
+    return with_input(make, spec.obs_dim, spec.b_input_indices, a.obs_norm)
 
 
 def build_actor(spec: ModelSpec) -> nn.Module | None:
     if spec.discrete:
         return None  # the policy is argmax_a F(s, a, z)^T z
     a = spec.arch
-    return Actor(spec.obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
-                 a.preprocessor_feature_dim, a.actor_hidden_dim)
+
+    def make(obs_dim):
+        return Actor(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
+                     a.preprocessor_feature_dim, a.actor_hidden_dim)
+    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
 
 
 class FBModel(nn.Module):
@@ -98,6 +130,10 @@ class FBModel(nn.Module):
     @property
     def device(self) -> torch.device:
         return next(self.parameters()).device
+
+    def set_observation_statistics(self, mean, std) -> None:
+        """Freeze the training data's observation statistics into every normalised input (``obs_norm``)."""
+        set_input_statistics(self, mean, std)
 
     # -- representation ---------------------------------------------------------------------
     def encode_action(self, action: torch.Tensor) -> torch.Tensor:

@@ -28,7 +28,8 @@ def save_figure(fig, path: Path) -> list[Path]:
 def plot_learning_curves(eval_csv: Path, path: Path, title: str = "") -> list[Path]:
     """Mean return over episodes per evaluation step, one line per reward task (goals averaged)."""
     frame = pd.read_csv(eval_csv)
-    frame["curve"] = np.where(frame["kind"] == "goal", "goals (mean)", frame["task"])
+    frame["curve"] = np.select([frame["kind"] == "goal", frame["kind"] == "goal_anywhere"],
+                               ["goals (mean)", "goals from random starts (mean)"], frame["task"])
     scores = frame.groupby(["curve", "step"])["return"].mean().reset_index()
     fig, ax = plt.subplots(figsize=(6.4, 4))
     for curve, group in scores.groupby("curve"):

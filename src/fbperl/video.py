@@ -39,4 +39,4 @@ def write_task_videos(model, dataset, domain: str, tasks: list[str], out_dir: Pa
 
     rows = labelled_indices(dataset, z_states, seed)
     return [record_episode(model, domain, task, reward_task_z(model, dataset, task, rows), seed,
-                           Path(out_dir) / f"{task}.mp4") for task in tasks if not task.startswith("goal:")]
+                           Path(out_dir) / f"{task}.mp4") for task in tasks if not is_goal_task(task)]

@@ -110,3 +110,39 @@ def test_workers_do_not_outlive_their_parent(ending):
     while _running(pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _running(pid)
+
+
+@pytest.mark.parametrize("num_workers", [0, 2])
+def test_place_puts_each_env_at_rest_at_its_position(num_workers):
+    qpos = np.array([[0.2, -0.2], [-0.1, 0.25], [0.05, 0.2]])
+    with VectorEnv("point_mass_maze", "reach_top_left", num_envs=3, seed=0, num_workers=num_workers) as envs:
+        envs.reset()
+        obs = envs.place(qpos)
+        np.testing.assert_allclose(obs[:, :2], qpos, atol=1e-6)
+        assert np.all(obs[:, 2:] == 0)
+        np.testing.assert_allclose(envs.physics_states()[:, :2], qpos)
+        moved, _, _ = envs.step(np.zeros((3, 2)))
+        np.testing.assert_allclose(moved[:, :2], qpos, atol=1e-4)  # at rest: no action, (almost) no motion
+        with pytest.raises(FbperlError, match="expected \\(3, q\\)"):
+            envs.place(qpos[:2])
+
+
+def test_goal_evaluation_from_random_starts_is_its_own_labelled_entry():
+    from fbperl.demo import RandomPolicy
+    from fbperl.envs.maze import GOALS, START_HIGH, START_LOW, goal_observation
+    from fbperl.evaluate import is_goal_task, rollout
+
+    policy = RandomPolicy(2, seed=0)
+    goal = goal_observation(GOALS["bottom_right"])
+    usual = rollout(policy, "point_mass_maze", "goal:bottom_right", 4, seed=3, goal_obs=goal, record=True,
+                    max_steps=5)
+    anywhere = rollout(policy, "point_mass_maze", "goal_anywhere:bottom_right", 4, seed=3, goal_obs=goal,
+                       record=True, max_steps=5, start="anywhere")
+    starts_usual, starts_anywhere = usual.trajectories[:, 0, :2], anywhere.trajectories[:, 0, :2]
+    assert np.all((starts_usual >= START_LOW) & (starts_usual <= START_HIGH))
+    assert not np.all((starts_anywhere >= START_LOW) & (starts_anywhere <= START_HIGH))
+    assert {r.kind for r in usual.results} == {"goal"} and {r.kind for r in anywhere.results} == {"goal_anywhere"}
+    again = rollout(policy, "point_mass_maze", "goal_anywhere:bottom_right", 4, seed=3, goal_obs=goal,
+                    record=True, max_steps=1, start="anywhere")
+    np.testing.assert_array_equal(again.trajectories[:, 0], anywhere.trajectories[:, 0])  # seeded starts
+    assert is_goal_task("goal:top_left") and is_goal_task("goal_anywhere:top_left") and not is_goal_task("walk")

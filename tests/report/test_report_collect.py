@@ -136,3 +136,15 @@ def test_corrupt_run_json_names_the_file(make_run):
     (run_dir / "run.json").write_text(json.dumps({"agent": "fb"}))
     with pytest.raises(ReportInputError, match="missing key.*domain, seed"):
         load_run(run_dir)
+
+
+def test_a_labelled_run_is_its_own_group_named_agent_colon_label(make_run, tmp_path):
+    import json
+
+    make_run("a", agent="fb")
+    for seed in (0, 1):
+        run = make_run(f"b{seed}", agent="fb", seed=seed)
+        info = json.loads((run / "run.json").read_text())
+        (run / "run.json").write_text(json.dumps({**info, "label": "norm-goal"}))
+    groups, _ = group_runs(load_runs([tmp_path / "runs"]))
+    assert sorted((g.key.agent, len(g.runs)) for g in groups) == [("fb", 1), ("fb:norm-goal", 2)]

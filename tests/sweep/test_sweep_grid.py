@@ -124,3 +124,24 @@ def test_collect_start_is_one_name_or_per_domain():
     recipes = {entry.name: entry.collect for entry in study.datasets}
     assert start_for(recipes["rnd"], "point_mass_maze") == "anywhere" and start_for(recipes["rnd"], "walker") == "default"
     assert start_for({"start": "anywhere"}, "walker") == "anywhere" and start_for({}, "walker") == "default"
+
+
+def test_variants_are_an_axis_of_named_override_sets_with_a_report_label(tmp_path):
+    g = parse_sweep({**BASE, "agents": ["fb"], "domains": ["point_mass_maze"], "sizes": ["full"], "seeds": 2,
+                     "overrides": {"net": "demo", "lr": 1e-3},
+                     "variants": {"base": {}, "norm": {"obs_norm": True, "lr": 2e-3}},
+                     "exclude": [{"variant": "norm", "seed": 1}]}, source="s.yaml")
+    specs = expand(g, tmp_path)
+    assert [s.name for s in specs] == ["fb/point_mass_maze/rnd/full/base/seed0", "fb/point_mass_maze/rnd/full/base/seed1",
+                                       "fb/point_mass_maze/rnd/full/norm/seed0"]
+    norm = specs[-1]
+    assert norm.variant == "norm" and norm.config_overrides()[-2:] == ["seed=0", "label=norm"]
+    cfg = resolve_config("fb", overrides=norm.config_overrides(), domain="point_mass_maze")
+    assert cfg.arch.obs_norm and cfg.agent.lr == 2e-3 and cfg.train.label == "norm"
+    assert cfg.agent.discount == 0.99  # the domain's defaults apply in sweeps too
+    base = resolve_config("fb", overrides=specs[0].config_overrides(), domain="point_mass_maze")
+    assert not base.arch.obs_norm and base.agent.lr == 1e-3
+    with pytest.raises(SweepFileError, match="variants.bad: unknown config key 'obs_nrm'"):
+        expand(parse_sweep({**BASE, "variants": {"bad": {"obs_nrm": True}}}, source="s.yaml"), tmp_path)
+    with pytest.raises(SweepFileError, match="'label' is set by the grid's 'variants'"):
+        parse_sweep({**BASE, "overrides": {"label": "x"}}, source="s.yaml")

@@ -31,6 +31,7 @@ from fbperl.config import Config, TrainConfig, validate_for_device
 from fbperl.model import FBModel, ModelSpec, mix_z, sample_gaussian_z
 from fbperl.nets import OutOfSampleValue
 from fbperl.nets.init import init_weights
+from fbperl.nets.inputs import set_input_statistics, with_input
 
 log = logging.getLogger("fbperl.agents")
 
@@ -39,16 +40,21 @@ class FBAgent:
     """Networks, targets, optimisers and the update rule of every FB-family agent."""
 
     def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
-                 device: str | torch.device = "cpu"):
+                 device: str | torch.device = "cpu", domain: str | None = None,
+                 obs_stats: tuple | None = None):
+        """``domain`` resolves ``b_input=goal``; ``obs_stats`` = (mean, std) of the training observations
+        for ``obs_norm`` (omitted when a checkpoint's state dict will supply them)."""
         self.cfg = cfg
         self.device = torch.device(device)
         a = cfg.agent
         torch.manual_seed(cfg.train.seed)
-        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete)
+        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete, domain=domain)
         self.model = FBModel(spec)
-        self.in_sample_value = (
-            OutOfSampleValue(obs_dim, a.z_dim, cfg.arch.o_hidden_dim, cfg.arch.o_layers) if a.o_network else None
-        )
+        self.in_sample_value = None
+        if a.o_network:
+            def make_o(dim):
+                return OutOfSampleValue(dim, a.z_dim, cfg.arch.o_hidden_dim, cfg.arch.o_layers)
+            self.in_sample_value = with_input(make_o, obs_dim, normalise=cfg.arch.obs_norm)
         # in-sample scalar value regularisers of thesis 6.5 (fbperl+iql/sql/eql); None for every other agent
         self.value_regulariser = build_value_regulariser(cfg, obs_dim)
         if a.weight_init:
@@ -57,6 +63,10 @@ class FBAgent:
                 init_weights(self.in_sample_value)
             if self.value_regulariser is not None:
                 init_weights(self.value_regulariser)
+        if obs_stats is not None and cfg.arch.obs_norm:
+            self.model.set_observation_statistics(*obs_stats)
+            if self.in_sample_value is not None:
+                set_input_statistics(self.in_sample_value, *obs_stats)
         self.model.to(self.device)
         if self.in_sample_value is not None:
             self.in_sample_value.to(self.device)

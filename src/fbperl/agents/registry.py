@@ -67,17 +67,25 @@ def agent_preset(name: str) -> Config:
     return AGENTS.get(name).make_config()
 
 
-def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False, device: str = "cpu"):
-    """Build the training agent named by ``cfg.agent_name``."""
+def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False, device: str = "cpu",
+               domain: str | None = None, obs_stats: tuple | None = None):
+    """Build the training agent named by ``cfg.agent_name``.
+
+    ``domain`` resolves ``b_input=goal``; ``obs_stats`` = (mean, std) of the training observations
+    for ``obs_norm`` (the statistics are part of the model).
+    """
     _load_extra_agents()
     kind = AGENTS.get(cfg.agent_name).agent_class
     if kind == "hilp":
         from fbperl.agents.hilp import HILPAgent
+        from fbperl.errors import ConfigError
 
+        if cfg.arch.obs_norm or cfg.arch.b_input != "observation":
+            raise ConfigError("obs_norm and b_input=goal are options of the FB-family agents, not of hilp")
         return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
     from fbperl.agents.fb import FBAgent
 
-    return FBAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
+    return FBAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device, domain=domain, obs_stats=obs_stats)
 
 
 def agent_names() -> list[str]:

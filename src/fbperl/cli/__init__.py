@@ -16,7 +16,7 @@ from fbperl import __version__
 from fbperl.errors import FbperlError
 
 # Modules are imported lazily per command group so `fbperl --help` stays fast.
-COMMAND_MODULES = ["demo", "data", "train", "report", "sweep", "serve", "agents"]
+COMMAND_MODULES = ["demo", "data", "train", "report", "sweep", "serve", "agents", "config"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,7 +25,7 @@ def register(subparsers) -> None:
 
     e = subparsers.add_parser("eval", help="zero-shot evaluation of a trained run")
     e.add_argument("run", help="run folder")
-    e.add_argument("--tasks", nargs="+", help="tasks (reward-based) or goal:NAME (maze goals); default: all")
+    e.add_argument("--tasks", nargs="+", help="tasks (reward-based), goal:NAME (maze goal from the top-left start) or goal_anywhere:NAME (from a random free position); default: all")
     e.add_argument("--episodes", type=int, default=10)
     e.add_argument("--checkpoint", default=None, help="STEP, 'best' or 'final' (default: final model)")
     e.add_argument("--seed", type=int, default=0)
@@ -51,7 +51,10 @@ def run_train(args: argparse.Namespace) -> int:
                 raise ConfigError(f"train needs {', '.join(missing)} (or --resume RUN)")
             if not Path(args.data).exists():
                 raise ConfigError(f"dataset {args.data} does not exist")
-            cfg = resolve_config(args.agent, args.config, args.overrides)
+            from fbperl.data.dataset import read_meta
+
+            domain = read_meta(Path(args.data))["domain"]
+            cfg = resolve_config(args.agent, args.config, args.overrides, domain=domain)
             result = train(cfg, args.data, args.out, overwrite=args.overwrite, progress=not args.no_progress,
                            wandb_project=args.wandb)
     except DivergenceError as exc:

@@ -156,6 +156,27 @@ class Dataset:
         base = self._arrays[reward_array_name(task)]
         return base if self._index is None else base[self._index]
 
+    def observation_statistics(self, chunk: int = 1 << 18) -> tuple[np.ndarray, np.ndarray]:
+        """Per-dimension (mean, std) of this dataset's observations, float64 accumulated in chunks.
+
+        What ``obs_norm`` freezes into a model: streaming, so a 10M-row dataset is never loaded whole.
+        """
+        source = self.array("observation")
+        n = len(source)
+        if n == 0:
+            raise DatasetError(f"{self.path}: no observations to compute statistics from")
+        total = np.zeros(self.obs_dim)
+        squares = np.zeros(self.obs_dim)
+        for start in range(0, n, chunk):
+            block = np.asarray(source[start:start + chunk], dtype=np.float64)
+            total += block.sum(0)
+            squares += np.square(block).sum(0)
+        mean = total / n
+        std = np.sqrt(np.maximum(squares / n - np.square(mean), 0.0))
+        if not (np.isfinite(mean).all() and np.isfinite(std).all()):
+            raise DatasetError(f"{self.path}: observations hold non-finite values; cannot normalise them")
+        return mean.astype(np.float32), std.astype(np.float32)
+
     # ----------------------------------------------------------------- subsets and checks
     def episode_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(start, stop) rows of each episode of the folder (episodes are contiguous runs)."""

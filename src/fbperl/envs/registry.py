@@ -26,6 +26,10 @@ class DomainSpec:
     default_task: str
     episode_length: int = 1000
     discrete: bool = False
+    # observation indices of the domain's goal space (what its goal-reaching rewards depend on); None: no goal space
+    goal_indices: tuple[int, ...] | None = None
+    # config defaults for this domain: applied after the agent preset, before the user's YAML and key=value
+    agent_defaults: tuple[tuple[str, object], ...] = ()
 
 
 # Default tasks are the ones ExoRL collected each domain's data on.
@@ -48,7 +52,10 @@ DOMAINS.register(
     "point_mass_maze",
     DomainSpec("point_mass_maze", obs_dim=4, action_dim=2, physics_dim=4,
                tasks=("reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right"),
-               default_task="reach_top_left"),
+               default_task="reach_top_left", goal_indices=(0, 1),
+               # the references' maze settings (zero-shot-rl main_exorl.py, metamotivo's pointmass config):
+               # arrivals 100s of steps ahead need gamma 0.99 (0.98^435 = 1.5e-4 vs 0.99^435 = 1.3e-2)
+               agent_defaults=(("discount", 0.99), ("z_dim", 100))),
     help="planar point mass in a four-room maze (fbperl's own MJCF)",
 )
 

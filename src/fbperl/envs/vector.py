@@ -170,12 +170,16 @@ class VectorEnv:
                 pass  # the failure is reported by _gather
         return self._gather()
 
-    def _run_local(self, command: str, actions):
+    def _run_local(self, command: str, payload):
         if command == "reset":
             return np.stack([env.reset() for env in self._local_envs])
         if command == "step":
-            steps = [env.step(action) for env, action in zip(self._local_envs, actions)]
+            steps = [env.step(action) for env, action in zip(self._local_envs, payload)]
             return tuple(np.array(column) for column in zip(*steps))
+        if command == "place":
+            from fbperl.envs.starts import place_at_start
+
+            return np.stack([place_at_start(env, qpos) for env, qpos in zip(self._local_envs, payload)])
         return np.stack([env.physics_state() for env in self._local_envs])
 
     # ---- public API ------------------------------------------------------------------------------
@@ -193,6 +197,14 @@ class VectorEnv:
         parts = self._call("step", [actions[np.asarray(block)] for block in self._blocks])
         obs, rewards, dones = (np.concatenate(column) for column in zip(*parts))
         return obs.astype(np.float32), rewards.astype(np.float64), dones.astype(bool)
+
+    def place(self, qpos) -> np.ndarray:
+        """After :meth:`reset`: put env i at rest at ``qpos[i]`` (e.g. a start distribution's draw); its obs."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        if qpos.ndim != 2 or qpos.shape[0] != self.num_envs:
+            raise FbperlError(f"VectorEnv.place: qpos has shape {qpos.shape}, expected ({self.num_envs}, q)")
+        parts = self._call("place", [qpos[np.asarray(block)] for block in self._blocks])
+        return np.concatenate(parts).astype(np.float32)
 
     def physics_states(self) -> np.ndarray:
         """(num_envs, physics_dim) float64 physics states."""

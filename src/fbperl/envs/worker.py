@@ -6,6 +6,7 @@ unguarded script code). Messages are (command, payload) tuples:
 
     ("init", (domain, task, seeds)) -> None          ("reset", None) -> obs (k, obs_dim)
     ("step", actions (k, dA)) -> (obs, rewards, dones)  ("physics", None) -> states (k, P)
+    ("place", qpos (k, q)) -> obs (k, obs_dim): each env at rest at its qpos (after a reset)
     ("close", None) -> None, then exit
 
 Every reply is ("ok", result) or ("error", (is_user_error, message with traceback)).
@@ -58,6 +59,10 @@ def _handle(envs: list, command: str, payload):
         return tuple(np.array(column) for column in zip(*steps))
     if command == "physics":
         return np.stack([env.physics_state() for env in envs])
+    if command == "place":
+        from fbperl.envs.starts import place_at_start
+
+        return np.stack([place_at_start(env, qpos) for env, qpos in zip(envs, payload)])
     raise ValueError(f"unknown VectorEnv command {command!r}")
 
 

@@ -118,8 +118,9 @@ def load_run(run_dir: Path) -> Run:
     config = _read_config(run_dir / CONFIG_YAML)
     transitions = _effective_transitions(info, config)
     dataset_name = str(info.get("dataset") or Path(str(info.get("dataset_path") or "unknown")).name)
+    label = str(info.get("label") or "")
     key = GroupKey(
-        agent=str(info["agent"]),
+        agent=str(info["agent"]) + (f":{label}" if label else ""),
         domain=str(info["domain"]),
         dataset=_dataset_collector(info) or dataset_name,
         transitions=transitions,

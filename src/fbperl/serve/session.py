@@ -139,7 +139,8 @@ def read_eval_curve(path: Path) -> dict[str, Any]:
                 except (KeyError, TypeError, ValueError):
                     continue  # a line being written right now
                 goal = row.get("kind") == "goal"
-                sums["goals (mean)" if goal else row["task"]][step].append(ret)
+                series_name = {"goal": "goals (mean)", "goal_anywhere": "goals from random starts (mean)"}
+                sums[series_name.get(row.get("kind"), row["task"])][step].append(ret)
                 if goal and row.get("success") not in (None, ""):
                     success[step].append(_as_flag(row["success"]))
     except OSError:

@@ -45,11 +45,14 @@ class RunSpec:
     seed: int
     overrides: tuple[str, ...] = ()  # key=value, in precedence order (later wins)
     subset: int | None = None  # effective dataset_subset once the dataset's size is known (0 = all)
+    variant: str = ""  # name of the sweep's variant ("" when the sweep has none)
 
     def config_overrides(self) -> list[str]:
         """The overrides handed to ``resolve_config``: the grid's, then the axes the grid sets."""
         subset = self.size if self.subset is None else self.subset
         axes = [f"seed={self.seed}"] + ([f"dataset_subset={subset}"] if subset else [])
+        if self.variant:
+            axes.append(f"label={self.variant}")
         return list(self.overrides) + axes
 
     def to_dict(self) -> dict[str, Any]:
@@ -75,6 +78,7 @@ class SweepGrid:
     overrides: list[str] = field(default_factory=list)
     domain_overrides: dict[str, list[str]] = field(default_factory=dict)
     agent_overrides: dict[str, list[str]] = field(default_factory=dict)
+    variants: dict[str, list[str]] = field(default_factory=dict)  # name -> overrides; {} = no variant axis
     cli_overrides: list[str] = field(default_factory=list)  # key=value from the command line: win over all
     exclude: list[dict[str, list[Any]]] = field(default_factory=list)
     resources: dict[str, Any] = field(default_factory=dict)
@@ -110,8 +114,9 @@ def parse_size(value: Any, where: str) -> int:
     raise SweepFileError(f"{where}: {value!r} is not a size (use e.g. 100k, 10M, 2000 or full)")
 
 
-def run_name(agent: str, domain: str, dataset: str, size: int, seed: int) -> str:
-    return f"{agent}/{domain}/{dataset}/{size_label(size)}/seed{seed}"
+def run_name(agent: str, domain: str, dataset: str, size: int, seed: int, variant: str = "") -> str:
+    variant_part = f"{variant}/" if variant else ""
+    return f"{agent}/{domain}/{dataset}/{size_label(size)}/{variant_part}seed{seed}"
 
 
 # ----------------------------------------------------------------------------- expansion
@@ -136,16 +141,19 @@ def expand(grid: SweepGrid, sweep_dir: str | Path, *, data_root: str | Path | No
                                  f"(its datasets: {', '.join(templates)})")
         templates[name] = path
     specs = []
-    for agent, domain, dataset, size, seed in itertools.product(
-            grid.agents, grid.domains, templates, grid.sizes, grid.seeds):
-        point = {"agent": agent, "domain": domain, "dataset": dataset, "size": size, "seed": seed}
+    variants = list(grid.variants) or [""]
+    for agent, domain, dataset, size, variant, seed in itertools.product(
+            grid.agents, grid.domains, templates, grid.sizes, variants, grid.seeds):
+        point = {"agent": agent, "domain": domain, "dataset": dataset, "size": size, "seed": seed,
+                 "variant": variant}
         if _excluded(grid.exclude, point):
             continue
         path = Path(templates[dataset].format(domain=domain, sweep_dir=sweep_dir)).expanduser()
         overrides = (grid.overrides + grid.domain_overrides.get(domain, []) + grid.agent_overrides.get(agent, [])
-                     + grid.cli_overrides)
-        specs.append(RunSpec(run_name(agent, domain, dataset, size, seed), agent, domain, dataset,
-                             str(path if path.is_absolute() else root / path), size, seed, tuple(overrides)))
+                     + grid.variants.get(variant, []) + grid.cli_overrides)
+        specs.append(RunSpec(run_name(agent, domain, dataset, size, seed, variant), agent, domain, dataset,
+                             str(path if path.is_absolute() else root / path), size, seed, tuple(overrides),
+                             variant=variant))
     if not specs:
         raise SweepFileError(f"{grid.source}: the grid expands to no runs (check 'exclude')")
     if validate:
@@ -160,16 +168,17 @@ def validate_specs(grid: SweepGrid, specs: list[RunSpec]) -> None:
 
     for domain in grid.domains:
         _located(grid, "domains", domain_spec, domain)
-    for agent, domain in sorted({(spec.agent, spec.domain) for spec in specs}):
+    for agent, domain, variant in sorted({(spec.agent, spec.domain, spec.variant) for spec in specs}):
         layers = [("agents", []), ("overrides", grid.overrides),
                   (f"domain_overrides.{domain}", grid.domain_overrides.get(domain, [])),
                   (f"agent_overrides.{agent}", grid.agent_overrides.get(agent, [])),
+                  (f"variants.{variant}", grid.variants.get(variant, [])),
                   ("command line", grid.cli_overrides)]
         overrides: list[str] = []
         for where, layer in layers:
             if layer or where == "agents":
                 overrides = overrides + layer
-                _located(grid, where, resolve_config, agent, overrides=overrides)
+                _located(grid, where, resolve_config, agent, overrides=overrides, domain=domain)
 
 
 def _located(grid: SweepGrid, where: str, check, *args, **kwargs) -> None:

@@ -12,11 +12,15 @@ A sweep file names the axes of the grid and the config overrides of its runs::
     seeds: [0, 1, 2]                         # or a count: 3 -> 0, 1, 2
     overrides: {net: demo, steps: 200}       # every run (a mapping or a list of key=value)
     domain_overrides: {walker: {...}}        # then per domain
-    agent_overrides: {fb: {...}}             # then per agent; command-line key=value wins over all
+    agent_overrides: {fb: {...}}             # then per agent
+    variants: {base: {}, norm: {obs_norm: true}}  # then per variant (an axis of named override sets);
+                                             # command-line key=value wins over all
     exclude: [{agent: fbperl-reg, size: 10M}]
     resources: {cpus_per_run: 1, gpus_per_run: 0, max_retries: 3}
 
-Every run is ``{agent}/{domain}/{dataset}/{size}/seed{seed}`` below the sweep folder.
+Every run is ``{agent}/{domain}/{dataset}/{size}/seed{seed}`` below the sweep folder, or
+``{agent}/{domain}/{dataset}/{size}/{variant}/seed{seed}`` when the file has ``variants``; a variant's
+runs carry ``label={variant}``, so ``fbperl report`` compares them as ``{agent}:{variant}``.
 """
 
 from __future__ import annotations
@@ -31,12 +35,12 @@ import yaml
 from fbperl.sweep.grid import DatasetEntry, SweepFileError, SweepGrid, parse_size
 
 TOP_LEVEL_KEYS = ("name", "description", "agents", "domains", "datasets", "sizes", "seeds", "overrides",
-                  "domain_overrides", "agent_overrides", "exclude", "resources", "out", "data_root")
+                  "domain_overrides", "agent_overrides", "variants", "exclude", "resources", "out", "data_root")
 REQUIRED_KEYS = ("agents", "domains", "datasets", "seeds")
 RESOURCE_KEYS = ("cpus_per_run", "gpus_per_run", "max_retries", "max_concurrent")
 COLLECT_KEYS = ("algo", "transitions", "seed", "episode_length", "start")
-EXCLUDE_KEYS = ("agent", "domain", "dataset", "size", "seed")
-AXIS_KEYS = {"seed": "seeds", "dataset_subset": "sizes"}  # config keys the grid itself sets
+EXCLUDE_KEYS = ("agent", "domain", "dataset", "size", "seed", "variant")
+AXIS_KEYS = {"seed": "seeds", "dataset_subset": "sizes", "label": "variants"}  # config keys the grid itself sets
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 
 
@@ -78,6 +82,7 @@ def parse_sweep(raw: Any, *, source: str = "<sweep>", default_name: str = "sweep
         cli_overrides=_overrides(cli_overrides, "command line"),
         domain_overrides=_per_name_overrides(raw.get("domain_overrides"), domains, "domain", at("domain_overrides")),
         agent_overrides=_per_name_overrides(raw.get("agent_overrides"), agents, "agent", at("agent_overrides")),
+        variants=_variants(raw.get("variants"), at("variants")),
         exclude=_exclude(raw.get("exclude"), at("exclude")),
         resources=_resources(raw.get("resources"), at("resources")),
         out=_optional_str(raw.get("out"), at("out")),
@@ -243,6 +248,15 @@ def _per_name_overrides(value: Any, names: list[str], kind: str, where: str) -> 
             raise SweepFileError(f"{where}: '{name}' is not one of the sweep's {kind}s ({', '.join(names)})")
         out[name] = _overrides(overrides, f"{where}.{name}")
     return out
+
+
+def _variants(value: Any, where: str) -> dict[str, list[str]]:
+    """``{name: overrides}`` -> name -> ['key=value', ...], in the file's order."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not value:
+        raise SweepFileError(f"{where}: expected a mapping of variant names to overrides, got {value!r}")
+    return {_safe_name(name, where): _overrides(overrides, f"{where}.{name}") for name, overrides in value.items()}
 
 
 def _exclude(value: Any, where: str) -> list[dict[str, list[Any]]]:

@@ -68,7 +68,8 @@ def execute_run(spec: dict[str, Any], sweep_dir: str, runtime_overrides: list[st
         else:
             from fbperl.config import resolve_config
 
-            cfg = resolve_config(run.agent, overrides=list(runtime_overrides or []) + run.config_overrides())
+            cfg = resolve_config(run.agent, overrides=list(runtime_overrides or []) + run.config_overrides(),
+                                 domain=run.domain)
             outcome = train_fn(cfg, run.dataset_path, run_dir, overwrite=run_dir.exists(), progress=progress)
     except DivergenceError as exc:
         return _result(run, "diverged", read_run_info(run_dir), _one_line(exc), action, started)

@@ -66,7 +66,7 @@ def write_run_files(out_dir: Path, cfg: Config, dataset) -> None:
     atomic_write_bytes(out_dir / CONFIG_YAML, cfg.to_yaml().encode())
     atomic_write_json(out_dir / ENV_JSON, provenance())
     atomic_write_json(out_dir / RUN_JSON, {
-        "agent": cfg.agent_name, "domain": dataset.domain, "dataset": dataset.name,
+        "agent": cfg.agent_name, "label": cfg.train.label, "domain": dataset.domain, "dataset": dataset.name,
         "dataset_path": str(Path(dataset.path).resolve()), "dataset_checksum": dataset.checksum,
         "dataset_transitions": cfg.train.dataset_subset or len(dataset), "net": cfg.net,
         "seed": cfg.train.seed, "steps_total": cfg.train.steps, "steps_done": 0, "status": "running",

@@ -19,7 +19,7 @@ from fbperl.agents import make_agent
 from fbperl.config import Config
 from fbperl.data import Dataset, TransitionSampler
 from fbperl.errors import DivergenceError
-from fbperl.evaluate import evaluate, summarise
+from fbperl.evaluate import evaluate, goal_starts, is_goal_task, summarise
 from fbperl.rundir import EVAL_COLUMNS, EVAL_CSV, METRICS_CSV, MODEL_DIR
 from fbperl.train import checkpoint as ckpt
 from fbperl.train.guard import DivergenceGuard
@@ -52,7 +52,9 @@ class Trainer:
         self.domain = dataset.domain
         self.sampler = TransitionSampler(self.dataset, batch_size=cfg.agent.batch_size, seed=t.seed,
                                          device=self.device, on_device=t.data_on_device and self.device.type == "cuda")
-        self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, device=self.device)
+        obs_stats = self.dataset.observation_statistics() if cfg.arch.obs_norm else None
+        self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, device=self.device, domain=self.domain,
+                                obs_stats=obs_stats)
         self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
         self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
         self.metrics_log = CsvLog(self.run_dir / METRICS_CSV)
@@ -157,14 +159,14 @@ class Trainer:
         bar.set_postfix_str("evaluating", refresh=True)
         rollouts = evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
                             episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
-                            workers=t.eval_workers)
+                            workers=t.eval_workers, goal_starts=goal_starts(t.eval_goal_starts))
         for task, ro in rollouts.items():
             for r in ro.results:
                 self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,
                                      "return": r.ret, "success": r.success, "distance": r.distance})
         self.last_scores = summarise(rollouts)
         self.sinks.scalars(self.step, self.last_scores, prefix="eval")
-        reward_scores = [v for k, v in self.last_scores.items() if not k.startswith("goal:")]
+        reward_scores = [v for k, v in self.last_scores.items() if not is_goal_task(k)]
         score = float(np.mean(reward_scores)) if reward_scores else -np.inf
         if score > self.best_score:
             self.best_score = score

@@ -1,0 +1,93 @@
+"""Fixed input maps of the networks: a goal-space selection and observation normalisation.
+
+Both are part of the model, not of the data pipeline, so that every caller -- the training agent,
+the targets, z inference, ``act`` and ``fbperl serve`` -- feeds raw observations and gets the same
+result. The statistics are buffers: frozen from the training dataset when a run starts, saved with
+the model's weights and restored by ``FBModel.load``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+MIN_STD = 1e-6  # a dimension that never varies in the data is centred, not scaled
+
+
+class ObservationInput(nn.Module):
+    """obs -> (obs[..., indices] - mean) / std; each part only when enabled.
+
+    ``indices`` picks a domain's goal space (the maze's position) for B; ``normalise`` standardises
+    with the training data's per-dimension mean and standard deviation (set by :meth:`set_statistics`).
+    """
+
+    def __init__(self, obs_dim: int, indices: Sequence[int] | None = None, normalise: bool = False):
+        super().__init__()
+        self.obs_dim = obs_dim
+        self.indices = None if indices is None else [int(i) for i in indices]
+        if self.indices is not None and (not self.indices or not all(0 <= i < obs_dim for i in self.indices)):
+            raise ValueError(f"input indices {self.indices} do not fit an observation of {obs_dim} dimensions")
+        self.normalise = normalise
+        self.register_buffer("mean", torch.zeros(self.out_dim))
+        self.register_buffer("std", torch.ones(self.out_dim))
+
+    @property
+    def out_dim(self) -> int:
+        return self.obs_dim if self.indices is None else len(self.indices)
+
+    @torch.no_grad()
+    def set_statistics(self, mean: np.ndarray | torch.Tensor, std: np.ndarray | torch.Tensor) -> None:
+        """Full-observation statistics (``obs_dim`` each); the selected dimensions are kept."""
+        mean_t = torch.as_tensor(np.asarray(mean, dtype=np.float32)).reshape(-1)
+        std_t = torch.as_tensor(np.asarray(std, dtype=np.float32)).reshape(-1)
+        if mean_t.numel() != self.obs_dim or std_t.numel() != self.obs_dim:
+            raise ValueError(f"statistics of {mean_t.numel()} dimensions for an observation of {self.obs_dim}")
+        if self.indices is not None:
+            mean_t, std_t = mean_t[self.indices], std_t[self.indices]
+        std_t = torch.where(std_t > MIN_STD, std_t, torch.ones_like(std_t))
+        self.mean.copy_(mean_t)
+        self.std.copy_(std_t)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.indices is not None:
+            obs = obs[..., self.indices]
+        if self.normalise:
+            obs = (obs - self.mean) / self.std
+        return obs
+
+
+class WithInput(nn.Module):
+    """``net(input_map(obs), *rest)``: a network whose first argument is an observation."""
+
+    def __init__(self, input_map: ObservationInput, net: nn.Module):
+        super().__init__()
+        self.input_map = input_map
+        self.net = net
+
+    def forward(self, obs: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        return self.net(self.input_map(obs), *rest)
+
+
+def with_input(net_for_dim, obs_dim: int, indices: Sequence[int] | None = None, normalise: bool = False) -> nn.Module:
+    """``net_for_dim(d)`` built for the mapped input size; wrapped only when a map is enabled.
+
+    Without a map the network is returned as it is, so the state-dict keys of models trained
+    without these options do not change.
+    """
+    if indices is None and not normalise:
+        return net_for_dim(obs_dim)
+    input_map = ObservationInput(obs_dim, indices, normalise)
+    return WithInput(input_map, net_for_dim(input_map.out_dim))
+
+
+def set_input_statistics(module: nn.Module, mean, std) -> int:
+    """Set the statistics of every :class:`ObservationInput` inside ``module``; returns how many."""
+    count = 0
+    for sub in module.modules():
+        if isinstance(sub, ObservationInput):
+            sub.set_statistics(mean, std)
+            count += 1
+    return count

@@ -1,0 +1,173 @@
+"""Input options of the FB networks (learning issue): observation normalisation with frozen dataset
+statistics, B on a domain's goal space, and the domain defaults of the config."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from fbperl.agents import config_for, make_agent
+from fbperl.config import resolve_config
+from fbperl.errors import ConfigError
+from fbperl.model import FBModel, ModelSpec
+from fbperl.nets.inputs import ObservationInput, WithInput
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+MAZE_OBS, MAZE_ACT = 4, 2
+
+
+def maze_spec(agent="fb", **arch) -> tuple:
+    cfg = config_for(agent, "demo")
+    for key, value in arch.items():
+        setattr(cfg.arch, key, value)
+    return cfg, ModelSpec.from_config(cfg, MAZE_OBS, MAZE_ACT, False, domain="point_mass_maze")
+
+
+def test_observation_input_selects_then_standardises_exactly():
+    layer = ObservationInput(4, indices=[0, 1], normalise=True)
+    layer.set_statistics(mean=[1.0, -2.0, 5.0, 5.0], std=[2.0, 0.5, 9.0, 9.0])
+    obs = torch.tensor([[3.0, -1.0, 100.0, -100.0], [1.0, -2.0, 0.0, 0.0]])
+    assert torch.equal(layer(obs), torch.tensor([[1.0, 2.0], [0.0, 0.0]]))
+    # a constant dimension (std 0) is centred, not divided by zero
+    flat = ObservationInput(2, normalise=True)
+    flat.set_statistics(mean=[0.5, 1.0], std=[0.0, 4.0])
+    assert torch.equal(flat(torch.tensor([[1.5, 9.0]])), torch.tensor([[1.0, 2.0]]))
+    with pytest.raises(ValueError, match="do not fit"):
+        ObservationInput(4, indices=[4])
+
+
+def test_no_option_keeps_the_literal_networks_and_their_state_dict_keys():
+    _, spec = maze_spec()
+    model = FBModel(spec)
+    assert not any(isinstance(m, (ObservationInput, WithInput)) for m in model.modules())
+    assert spec.b_input_indices is None
+
+
+def test_goal_space_b_reads_position_only_and_goal_z_ignores_velocity():
+    _, spec = maze_spec(b_input="goal")
+    assert spec.b_input_indices == [0, 1]
+    model = FBModel(spec).eval()
+    first = model.backward_map.net.net[0]
+    assert first.in_features == 2  # B's first layer sees (x, y)
+    at_rest = torch.tensor([[0.1, -0.2, 0.0, 0.0]])
+    moving = torch.tensor([[0.1, -0.2, 0.05, -0.03]])
+    assert torch.equal(model.infer_z_from_goal(at_rest), model.infer_z_from_goal(moving))
+    other = torch.tensor([[-0.1, 0.2, 0.0, 0.0]])
+    assert not torch.allclose(model.infer_z_from_goal(at_rest), model.infer_z_from_goal(other))
+    # reward z: B of the labelled states, position only
+    z1 = model.infer_z_from_rewards(torch.cat([at_rest, other]), torch.tensor([1.0, 0.0]))
+    z2 = model.infer_z_from_rewards(torch.cat([moving, other]), torch.tensor([1.0, 0.0]))
+    assert torch.allclose(z1, z2)
+
+
+def test_goal_space_needs_a_domain_that_has_one():
+    cfg = config_for("fb", "demo")
+    cfg.arch.b_input = "goal"
+    with pytest.raises(ConfigError, match="walker.*defines no goal space"):
+        ModelSpec.from_config(cfg, 24, 6, False, domain="walker")
+    with pytest.raises(ConfigError, match="needs the dataset's domain"):
+        ModelSpec.from_config(cfg, 4, 2, False)
+
+
+@pytest.mark.parametrize("agent", ["fb", "fbperl-reg"])
+def test_normalisation_statistics_are_frozen_into_every_network_and_round_trip(tmp_path, agent):
+    cfg = config_for(agent, "demo")
+    cfg.arch.obs_norm, cfg.arch.b_input = True, "goal"
+    mean = np.array([0.1, -0.1, 0.001, 0.002], np.float32)
+    std = np.array([0.2, 0.15, 0.01, 0.02], np.float32)
+    agent_ = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(mean, std))
+    inputs = [m for m in agent_.model.modules() if isinstance(m, ObservationInput)]
+    assert len(inputs) == 3  # F, B, actor
+    assert torch.allclose(agent_.model.backward_map.input_map.mean, torch.tensor(mean[:2]))
+    assert torch.allclose(agent_.model.forward_map.input_map.std, torch.tensor(std))
+    assert torch.allclose(agent_.target_backward.input_map.mean, torch.tensor(mean[:2]))  # targets too
+    if agent == "fbperl-reg":
+        assert torch.allclose(agent_.in_sample_value.input_map.mean, torch.tensor(mean))
+    # the statistics survive save/load and the loaded model acts the same
+    obs = torch.tensor([[0.2, 0.1, 0.01, -0.01], [-0.2, -0.2, 0.0, 0.03]])
+    z = agent_.model.infer_z_from_goal(obs)
+    agent_.model.eval()
+    expected = agent_.model.act(obs, z)
+    agent_.model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert loaded.spec.arch.obs_norm and loaded.spec.b_input_indices == [0, 1]
+    assert torch.equal(loaded.backward_map.input_map.std, torch.tensor(std[:2]))
+    assert torch.equal(loaded.act(obs, loaded.infer_z_from_goal(obs)), expected)
+
+
+def test_normalised_network_equals_the_plain_one_on_standardised_input():
+    _, spec = maze_spec(obs_norm=True)
+    torch.manual_seed(0)
+    model = FBModel(spec).eval()
+    mean, std = np.array([0.1, 0.2, 0.0, 0.0]), np.array([0.5, 0.25, 0.01, 0.02])
+    model.set_observation_statistics(mean, std)
+    plain_spec = copy.deepcopy(spec)
+    plain_spec.arch.obs_norm = False
+    plain = FBModel(plain_spec).eval()
+    plain.forward_map.load_state_dict(model.forward_map.net.state_dict())
+    obs, action, z = torch.randn(6, 4), torch.rand(6, 2) * 2 - 1, torch.randn(6, spec.z_dim)
+    standardised = (obs - torch.tensor(mean, dtype=torch.float32)) / torch.tensor(std, dtype=torch.float32)
+    assert torch.allclose(model.forward_map(obs, action, z), plain.forward_map(standardised, action, z), atol=1e-6)
+
+
+def test_dataset_statistics_match_numpy(tmp_path):
+    from fbperl.data.collect import collect
+
+    path = tmp_path / "maze"
+    collect("point_mass_maze", "random", 600, path, seed=0, progress=False)
+    from fbperl.data import Dataset
+
+    dataset = Dataset.open(path)
+    mean, std = dataset.observation_statistics(chunk=128)  # several chunks
+    obs = np.asarray(dataset.observation, dtype=np.float64)
+    np.testing.assert_allclose(mean, obs.mean(0), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(std, obs.std(0), rtol=1e-4, atol=1e-7)
+    sub = dataset.subset(300, seed=1)
+    np.testing.assert_allclose(sub.observation_statistics()[0], np.asarray(sub.observation, np.float64).mean(0),
+                               rtol=1e-5, atol=1e-7)
+
+
+def test_hilp_refuses_the_fb_input_options():
+    cfg = config_for("hilp", "demo")
+    cfg.arch.obs_norm = True
+    with pytest.raises(ConfigError, match="FB-family"):
+        make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze")
+
+
+# ---------------------------------------------------------------------------- domain defaults
+def test_maze_domain_defaults_apply_after_the_preset_and_before_the_user():
+    maze = resolve_config("fb", domain="point_mass_maze")
+    assert (maze.agent.discount, maze.agent.z_dim) == (0.99, 100)
+    literal = resolve_config("fb", overrides=["discount=0.98", "z_dim=50"], domain="point_mass_maze")
+    assert (literal.agent.discount, literal.agent.z_dim) == (0.98, 50)
+    walker = resolve_config("fb", domain="walker")
+    assert (walker.agent.discount, walker.agent.z_dim) == (0.98, 50)
+    no_domain = resolve_config("fbperl-light")
+    assert (no_domain.agent.discount, no_domain.agent.z_dim) == (0.98, 50)
+
+
+def test_domain_defaults_size_the_demo_widths_for_z_dim_100():
+    cfg = resolve_config("fb", overrides=["net=demo"], domain="point_mass_maze")
+    assert cfg.arch.b_hidden_dim == 112  # min_width(100): never thinner than d
+
+
+def test_fbperl_config_prints_a_resolved_config_that_train_accepts(tmp_path, capsys):
+    import yaml
+
+    from fbperl.cli import main
+
+    assert main(["config", "--agent", "fb", "--domain", "point_mass_maze", "net=demo", "obs_norm=true"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("# domain defaults of point_mass_maze: discount=0.99, z_dim=100")
+    data = yaml.safe_load(out)
+    assert data["agent"]["discount"] == 0.99 and data["arch"]["obs_norm"] is True
+    (tmp_path / "c.yaml").write_text(out)
+    again = resolve_config("fb", tmp_path / "c.yaml")
+    assert again.to_dict() == resolve_config("fb", overrides=["net=demo", "obs_norm=true"],
+                                             domain="point_mass_maze").to_dict()
+    assert main(["config", "--agent", "fb", "--domain", "nowhere"]) == 2
+    assert "unknown domain 'nowhere'" in capsys.readouterr().err
