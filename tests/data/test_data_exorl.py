@@ -13,14 +13,28 @@ from fbperl.data.exorl import MAZE_REWARD_TASKS, find_buffer, import_exorl, list
 from fbperl.data.synthetic import record_episode, write_exorl_episode
 from fbperl.envs import make_env
 from fbperl.errors import DatasetError
+from tests.data.sample import SHIPPED, exorl_sample_root, file_sha256, sample_checksums
 
-SAMPLE = Path(__file__).resolve().parents[3] / "shared" / "data" / "exorl-sample"
-if not SAMPLE.exists():
-    SAMPLE = Path("/work/shared/data/exorl-sample")
+SAMPLE = exorl_sample_root()  # tests/data/exorl-sample, or FBPERL_EXORL_SAMPLE
 COLLECTION_TASK = {"walker": "stand", "quadruped": "walk", "point_mass_maze": "reach_top_left"}
 EPISODES = {"walker": 3, "quadruped": 2, "point_mass_maze": 3}
 
-needs_sample = pytest.mark.skipif(not SAMPLE.exists(), reason="shared ExoRL sample not available")
+needs_sample = pytest.mark.usefixtures("sample_present")
+
+
+@pytest.fixture(scope="module")
+def sample_present():
+    if not SAMPLE.is_dir():  # shipped with the repository: missing means a broken checkout, not a skip
+        pytest.fail(f"ExoRL sample not found at {SAMPLE} (tests/data/exorl-sample, or FBPERL_EXORL_SAMPLE)")
+
+
+def test_shipped_sample_matches_its_checksums():
+    """The copy in tests/data/exorl-sample is byte-identical to the files its README lists."""
+    sums = sample_checksums(SHIPPED)
+    assert len(sums) == sum(EPISODES.values())
+    for name, digest in sums.items():
+        assert file_sha256(SHIPPED / name) == digest, name
+    assert sorted(str(p.relative_to(SHIPPED)) for p in SHIPPED.rglob("*.npz")) == sorted(sums)
 
 
 @pytest.fixture(scope="module")

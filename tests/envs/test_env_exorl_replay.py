@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fbperl.envs import make_env, task_rewards
+from tests.data.sample import exorl_sample_root
 
-# ../shared/data/exorl-sample next to the repository (SPEC §6); override with FBPERL_EXORL_SAMPLE
-SAMPLE_ROOT = Path(os.environ.get("FBPERL_EXORL_SAMPLE",
-                                  Path(__file__).resolve().parents[3] / "shared" / "data" / "exorl-sample"))
+# tests/data/exorl-sample, shipped with the repository; override with FBPERL_EXORL_SAMPLE
+SAMPLE_ROOT = exorl_sample_root()
 COLLECTION_TASK = {"walker": "stand", "quadruped": "walk", "point_mass_maze": "reach_top_left"}
 # Quadruped observation entries computed at MuJoCo's acceleration stage (accelerometer
 # 48-50, toe force/torque 54-77). After a (legacy) step they describe the last substep's
@@ -23,8 +22,9 @@ QUADRUPED_ACCELERATION_ENTRIES = np.r_[48:51, 54:78]
 def _episodes(domain: str) -> list[Path]:
     files = sorted((SAMPLE_ROOT / domain / "random" / "buffer").glob("*.npz"),
                    key=lambda path: int(path.stem.split("_")[-2]))
-    if not files:
-        pytest.skip(f"ExoRL sample files not found under {SAMPLE_ROOT}")
+    if not files:  # shipped with the repository: a missing sample is a broken checkout, not a skip
+        pytest.fail(f"ExoRL sample files not found under {SAMPLE_ROOT / domain / 'random' / 'buffer'} "
+                    "(tests/data/exorl-sample, or FBPERL_EXORL_SAMPLE)")
     return files
 
 
