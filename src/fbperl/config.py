@@ -384,6 +384,9 @@ def validate(cfg: Config) -> None:
     if a.b_reg_coef > 0 and a.batch_size < a.z_dim:
         raise ConfigError(f"b_reg_coef > 0 needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
                           "the B regulariser inverts the batch covariance of B")
+    if cfg.agent_name in ("fbperl+iql", "fbperl+sql", "fbperl+eql") and a.batch_size < a.z_dim:
+        raise ConfigError(f"{cfg.agent_name} needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
+                          "its implicit reward inverts the batch covariance of B")
     if a.b_reg_coef > 0 and t.autocast == "bf16":
         raise ConfigError("autocast=bf16 cannot be used with the B regulariser (b_reg_coef > 0): "
                           "its covariance inverse needs fp32")

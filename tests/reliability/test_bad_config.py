@@ -13,6 +13,7 @@ import json
 
 import pytest
 
+from fbperl.agents.value_regularisers import VALUE_REGULARISED_AGENTS
 from fbperl.cli import main
 from tests.reliability.conftest import (
     assert_nothing_written,
@@ -101,6 +102,18 @@ def test_wrong_values_on_the_command_line(capsys, tmp_path, maze_data, override,
     rc, err = cli(capsys, *train_args(maze_data, run, override))
     assert_one_line_error(rc, err, fragment)
     assert_nothing_written(run)
+
+
+@pytest.mark.parametrize("agent", sorted(VALUE_REGULARISED_AGENTS) + ["fbperl-reg"])
+def test_covariance_inverting_agents_need_a_batch_at_least_z_dim_wide(capsys, tmp_path, maze_data, agent):
+    """The implicit reward (value regularisers) and the B regulariser invert a z_dim x z_dim batch
+    covariance of B: a smaller batch makes it singular, so the run is refused before it exists."""
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(maze_data, run, "z_dim=40", "steps=2", agent=agent))  # TINY: batch 32
+    assert_one_line_error(rc, err, "needs batch_size >= z_dim (32 < 40)", "inverts the batch covariance of B")
+    assert_nothing_written(run)
+    rc, err = cli(capsys, *train_args(maze_data, run, "z_dim=32", "steps=2", agent=agent))  # equal is enough
+    assert rc == 0, err
 
 
 def test_broken_config_yaml_inside_a_run_folder(capsys, unfinished_run):
