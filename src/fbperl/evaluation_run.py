@@ -61,7 +61,7 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
     """Evaluate and write a CSV (step, task, kind, episode, return, success); returns (path, scores)."""
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
-    from fbperl.evaluate import evaluate, is_goal_task, summarise
+    from fbperl.evaluate import evaluate, goal_starts, is_goal_task, summarise
     from fbperl.rundir import atomic_write_bytes
 
     if episodes <= 0:
@@ -80,9 +80,11 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
 
             raise UnknownNameError(f"task of {domain}", task, valid)
     dataset = Dataset.open(info["dataset_path"])
+    tasks, goals = run_eval_tasks(Path(run_dir), dataset, domain, tasks)
     with torch.no_grad():
         rollouts = evaluate(model, dataset, domain, tasks=tasks, episodes=episodes, seed=seed,
-                            z_states=cfg.train.z_inference_states)
+                            z_states=cfg.train.z_inference_states, goals=goals,
+                            goal_starts=goal_starts(cfg.train.eval_goal_starts))
     label = checkpoint or "final"
     out = out or Path(run_dir) / "evaluations" / f"{label}_seed{seed}.csv"
     lines = [",".join(EVAL_COLUMNS)]
@@ -98,3 +100,29 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
         write_task_videos(model, dataset, domain, list(rollouts), out.parent / f"{label}_videos", seed,
                           cfg.train.z_inference_states)
     return out, summarise(rollouts)
+
+
+def run_eval_tasks(run_dir: Path, dataset, domain: str, tasks: list[str] | None) -> tuple[list[str], bool]:
+    """(reward tasks and goals to evaluate, whether to add the maze goals) for ``fbperl eval``.
+
+    By default what training evaluated: the dataset's relabelled tasks, plus the maze goals. A
+    requested reward task the dataset has no rewards for is refused before any rollout, naming
+    the tasks this run can be evaluated on.
+    """
+    from fbperl.errors import DatasetError
+    from fbperl.evaluate import is_goal_task
+    from fbperl.train.setup import eval_tasks_for, evaluates_goals
+
+    if tasks is None:
+        if not dataset.tasks and evaluates_goals(domain):
+            return [], True  # nothing relabelled: the maze goals need no rewards
+        return eval_tasks_for(dataset, domain), evaluates_goals(domain)
+    missing = [task for task in tasks if not is_goal_task(task) and task not in dataset.tasks]
+    if missing:
+        relabelled = ", ".join(dataset.tasks) or "none"
+        goals = " and the maze goals (goal:NAME, goal_anywhere:NAME)" if evaluates_goals(domain) else ""
+        raise DatasetError(
+            f"{run_dir}: no rewards for task {missing[0]!r} in its dataset {dataset.path}, so z cannot be "
+            f"inferred; this run can be evaluated on its relabelled tasks ({relabelled}){goals}, or run "
+            f"`fbperl data relabel {dataset.path} --task {missing[0]}` first")
+    return list(tasks), False

@@ -93,6 +93,33 @@ def test_task_listed_without_its_reward_array(capsys, dataset_copy):
 
 
 # ----------------------------------------------------------------------------- dims
+def test_eval_defaults_to_what_training_evaluated_and_names_them_for_a_missing_task(capsys, tmp_path):
+    """A dataset with only reach_top_left relabelled (a collection's own reward): `fbperl eval RUN`
+    evaluates what training evaluated (that task plus the maze goals); asking for another reward task
+    is refused before any rollout, naming what the run can be evaluated on."""
+    import pandas as pd
+
+    from fbperl.data.collect import collect
+
+    data = collect("point_mass_maze", "random", 400, tmp_path / "ds", episode_length=100, n_envs=1, progress=False)
+    assert Dataset.open(data).tasks == ["reach_top_left"]
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(data, run, "steps=10", "eval_every=10", "eval_episodes=1",
+                                      "eval_goal_starts=default"))
+    assert rc == 0, err
+    trained_on = set(pd.read_csv(run / "eval.csv")["task"])
+    assert "reach_top_left" in trained_on and "goal:top_right" in trained_on and len(trained_on) == 13
+
+    rc, err = cli(capsys, "eval", run, "--episodes", "1", "--out", tmp_path / "default.csv")
+    assert rc == 0, err
+    assert set(pd.read_csv(tmp_path / "default.csv")["task"]) == trained_on
+
+    rc, err = cli(capsys, "eval", run, "--tasks", "reach_top_right", "--out", tmp_path / "refused.csv")
+    assert_one_line_error(rc, err, "no rewards for task 'reach_top_right'", "relabelled tasks (reach_top_left)",
+                          "maze goals", "fbperl data relabel")
+    assert not (tmp_path / "refused.csv").exists()
+
+
 def test_training_on_a_dataset_whose_dims_do_not_fit_its_domain(capsys, tmp_path):
     data = write_synthetic_dataset(tmp_path / "wide", "point_mass_maze", 200, (5, 2, 4), episode_length=50)
     run = tmp_path / "run"

@@ -25,7 +25,7 @@ def register(subparsers) -> None:
 
     e = subparsers.add_parser("eval", help="zero-shot evaluation of a trained run")
     e.add_argument("run", help="run folder")
-    e.add_argument("--tasks", nargs="+", help="tasks (reward-based), goal:NAME (maze goal from the top-left start) or goal_anywhere:NAME (from a random free position); default: all")
+    e.add_argument("--tasks", nargs="+", help="tasks (reward-based), goal:NAME (maze goal from the top-left start) or goal_anywhere:NAME (from a random free position); default: what training evaluated (the dataset's relabelled tasks, plus the maze goals)")
     e.add_argument("--episodes", type=int, default=10)
     e.add_argument("--checkpoint", default=None, help="STEP, 'best' or 'final' (default: final model)")
     e.add_argument("--seed", type=int, default=0)

@@ -67,6 +67,11 @@ def configure_torch(t: TrainConfig, device: torch.device, net: str = "thesis") -
     return settings
 
 
+def evaluates_goals(domain: str) -> bool:
+    """Whether a run's zero-shot evaluation also reaches goals (the maze's, from ``eval_goal_starts``)."""
+    return domain == "point_mass_maze"
+
+
 def eval_tasks_for(dataset, domain: str) -> list[str]:
     """Every task of the domain whose rewards the dataset holds (z inference needs labelled states)."""
     from fbperl.envs import list_tasks

@@ -25,7 +25,7 @@ from fbperl.train import checkpoint as ckpt
 from fbperl.train.guard import DivergenceGuard
 from fbperl.train.logging import CsvLog, ScalarSinks
 from fbperl.train.rundirs import update_run_json
-from fbperl.train.setup import configure_torch, eval_tasks_for, resolve_device
+from fbperl.train.setup import configure_torch, eval_tasks_for, evaluates_goals, resolve_device
 
 log = logging.getLogger("fbperl.train")
 
@@ -159,7 +159,8 @@ class Trainer:
         bar.set_postfix_str("evaluating", refresh=True)
         rollouts = evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
                             episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
-                            workers=t.eval_workers, goal_starts=goal_starts(t.eval_goal_starts))
+                            goals=evaluates_goals(self.domain), workers=t.eval_workers,
+                            goal_starts=goal_starts(t.eval_goal_starts))
         for task, ro in rollouts.items():
             for r in ro.results:
                 self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,
