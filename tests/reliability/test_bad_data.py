@@ -46,7 +46,66 @@ def test_truncated_npz_in_the_middle_of_an_import_leaves_nothing(capsys, tmp_pat
     middle.write_bytes(middle.read_bytes()[:200])
     out = tmp_path / "out"
     rc, err = cli(capsys, *import_args(exorl_buffer, out))
-    assert_one_line_error(rc, err, middle.name, "corrupt or truncated")
+    assert_one_line_error(rc, err, middle.name, "corrupt or truncated", "pass --skip-bad")
+    assert_nothing_written(out)
+
+
+# ----------------------------------------------------------------------------- partial imports
+def damage_buffer(buffer):
+    """Five good maze episodes (idx 0-4), then idx 1 truncated, idx 3 walker-sized, idx 4 holding a NaN,
+    plus a badly named file and a second file claiming idx 0. Returns {file name: reason fragment}."""
+    from tests.reliability.conftest import write_buffer
+
+    write_buffer(buffer, episodes=5)
+    files = {int(p.stem.split("_")[-2]): p for p in buffer.glob("*.npz")}
+    files[1].write_bytes(files[1].read_bytes()[:300])
+    write_exorl_episode(buffer, 3, synthetic_episode(20, 3, dims=(24, 6, 18)))
+    nan = synthetic_episode(20, 4)
+    nan["action"][7, 1] = np.nan
+    write_exorl_episode(buffer, 4, nan)
+    (buffer / "notes.npz").write_bytes(b"not an episode")
+    np.savez_compressed(buffer / "zz_0_20.npz", **synthetic_episode(20, 9))
+    return {files[1].name: "corrupt or truncated .npz", files[3].name: "domain needs (rows, 4)",
+            files[4].name: "action has NaN/Inf values (first at row 7)", "notes.npz": "name is not",
+            "zz_0_20.npz": "episode idx 0 also used by"}
+
+
+def test_skip_bad_imports_every_readable_episode_and_lists_the_others(capsys, tmp_path):
+    buffer = tmp_path / "exorl" / "point_mass_maze" / "rnd" / "buffer"
+    bad = damage_buffer(buffer)
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(buffer, out))  # the default stays all-or-nothing, and names the flag
+    assert_one_line_error(rc, err, "pass --skip-bad to import the readable episodes")
+    assert_nothing_written(out)
+
+    capsys.readouterr()
+    from fbperl.cli import main
+
+    assert main(import_args(buffer, out, "--skip-bad")) == 0
+    printed = capsys.readouterr().out.splitlines()
+    skipped_lines = [line for line in printed if line.startswith("skipped ")]
+    assert len(skipped_lines) == len(bad)
+    for name, fragment in bad.items():
+        assert any(line.startswith(f"skipped {name}: ") and fragment in line for line in skipped_lines), name
+    assert printed[-1] == f"wrote {out}: 40 transitions, 2 episodes (5 bad files skipped, listed in meta.json " \
+                          "source.skipped)"
+    dataset = Dataset.open(out, verify=True)
+    recorded = {item["file"]: item["reason"] for item in dataset.meta["source"]["skipped"]}
+    assert recorded.keys() == bad.keys() and all(bad[name] in recorded[name] for name in bad)
+    assert dataset.meta["source"]["files"] == 7
+    for row, idx in enumerate((0, 2)):  # the good episodes, in idx order, row for row
+        good = next(p for p in buffer.glob(f"*_{idx}_20.npz") if p.name not in bad)
+        with np.load(good) as episode:
+            np.testing.assert_array_equal(dataset.observation[row * 20:(row + 1) * 20], episode["observation"][:-1])
+            np.testing.assert_array_equal(dataset.action[row * 20:(row + 1) * 20], episode["action"][1:])
+
+
+def test_skip_bad_with_no_readable_episode_fails_and_leaves_nothing(capsys, tmp_path, exorl_buffer):
+    for file in exorl_buffer.glob("*.npz"):
+        file.write_bytes(file.read_bytes()[:100])
+    out = tmp_path / "out"
+    rc, err = cli(capsys, *import_args(exorl_buffer, out, "--skip-bad"))
+    assert_one_line_error(rc, err, "no readable episode; all 3 files were skipped", "corrupt or truncated")
     assert_nothing_written(out)
 
 

@@ -71,6 +71,9 @@ def _add_import(commands) -> None:
     p.add_argument("--reward-task", action="append", default=[], metavar="TASK",
                    help="store the files' reward as this task's column (4-wide maze rewards: any of "
                         "the reach tasks, or 'all')")
+    p.add_argument("--skip-bad", action="store_true",
+                   help="leave out unreadable or mismatched files (listed, with their reason, in the output and "
+                        "in meta.json) instead of refusing the import; fails only if no episode is left")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_import)
@@ -81,9 +84,14 @@ def _import(args) -> int:
     from fbperl.data.exorl import import_exorl
 
     out = import_exorl(args.path, args.domain, args.out, reward_tasks=args.reward_task,
-                       overwrite=args.overwrite, progress=_progress(args))
+                       overwrite=args.overwrite, progress=_progress(args), skip_bad=args.skip_bad)
     dataset = Dataset.open(out)
-    print(f"wrote {out}: {len(dataset)} transitions, {dataset.meta['episodes']} episodes")
+    skipped = dataset.meta.get("source", {}).get("skipped", [])
+    for item in skipped:
+        print(f"skipped {item['file']}: {item['reason']}")
+    plural = "s" if len(skipped) != 1 else ""
+    note = f" ({len(skipped)} bad file{plural} skipped, listed in meta.json source.skipped)" if skipped else ""
+    print(f"wrote {out}: {len(dataset)} transitions, {dataset.meta['episodes']} episodes{note}")
     return 0
 
 

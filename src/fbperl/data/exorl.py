@@ -48,21 +48,41 @@ def find_buffer(path: Path, domain: str) -> Path:
     raise DatasetError(f"{path}: no ExoRL .npz episodes found (looked in ., buffer/, */buffer/, {domain}/*/buffer/)")
 
 
-def list_episodes(buffer: Path) -> list[EpisodeFile]:
-    """Episode files ordered by their ``idx`` field."""
+def list_episodes(buffer: Path, skipped: list[dict[str, str]] | None = None) -> list[EpisodeFile]:
+    """Episode files ordered by their ``idx`` field.
+
+    A badly named file or a repeated ``idx`` raises DatasetError, or, when a ``skipped`` list is
+    given, is appended to it (``{"file", "reason"}``) and left out.
+    """
     episodes = []
     for file in buffer.glob("*.npz"):
         match = _NAME.match(file.stem)
         if not match:
-            raise DatasetError(f"{file}: name is not {{timestamp}}_{{idx}}_{{len}}.npz or {{idx}}_{{len}}.npz")
+            _refuse(DatasetError(f"{file}: name is not {{timestamp}}_{{idx}}_{{len}}.npz or {{idx}}_{{len}}.npz"),
+                    file, skipped)
+            continue
         episodes.append(EpisodeFile(int(match.group(1)), int(match.group(2)), file))
     episodes.sort(key=lambda e: (e.idx, e.path.name))
-    seen = {}
+    seen, unique = {}, []
     for episode in episodes:
         if episode.idx in seen:
-            raise DatasetError(f"{episode.path}: episode idx {episode.idx} also used by {seen[episode.idx].name}")
+            _refuse(DatasetError(f"{episode.path}: episode idx {episode.idx} also used by {seen[episode.idx].name}"),
+                    episode.path, skipped)
+            continue
         seen[episode.idx] = episode.path
-    return episodes
+        unique.append(episode)
+    if skipped is not None:
+        skipped.sort(key=lambda item: item["file"])
+    return unique
+
+
+def _refuse(error: DatasetError, file: Path, skipped: list[dict[str, str]] | None) -> None:
+    """Raise ``error``, or record it as a skipped file (its message without the leading path)."""
+    if skipped is None:
+        raise error
+    message = str(error)
+    prefix = f"{file}: "
+    skipped.append({"file": file.name, "reason": message[len(prefix):] if message.startswith(prefix) else message})
 
 
 def load_episode(episode: EpisodeFile, dims: tuple[int, int, int]) -> dict[str, np.ndarray]:
@@ -125,28 +145,57 @@ def resolve_reward_tasks(domain: str, tasks: list[str] | None) -> list[str]:
     return check_task_names(domain, tasks)
 
 
+SKIP_BAD_HINT = "; pass --skip-bad to import the readable episodes and list the bad files"
+
+
 def import_exorl(path: str | Path, domain: str, out: str | Path, reward_tasks: list[str] | None = None,
-                 overwrite: bool = False, progress: bool | None = None, command: str | None = None) -> Path:
-    """Convert an ExoRL buffer into a dataset folder at ``out``; nothing is left at ``out`` on error."""
+                 overwrite: bool = False, progress: bool | None = None, command: str | None = None,
+                 skip_bad: bool = False) -> Path:
+    """Convert an ExoRL buffer into a dataset folder at ``out``; nothing is left at ``out`` on error.
+
+    By default one bad file refuses the whole import. ``skip_bad`` leaves out every file that cannot
+    be read or does not fit (each listed with its reason in meta.json ``source.skipped``) and fails
+    only when no episode is left.
+    """
     from fbperl.envs import domain_spec
 
     spec = domain_spec(domain)
     dims = (spec.obs_dim, spec.action_dim, spec.physics_dim)
     tasks = resolve_reward_tasks(domain, reward_tasks)
     buffer = find_buffer(Path(path), domain)
-    episodes = list_episodes(buffer)
+    skipped: list[dict[str, str]] | None = [] if skip_bad else None
+    try:
+        episodes = list_episodes(buffer, skipped)
+    except DatasetError as exc:
+        raise DatasetError(f"{exc}{SKIP_BAD_HINT}") from None
     collector = buffer.parent.name if buffer.name == "buffer" and buffer.parent != buffer else "exorl"
-    extra = {"source": {"kind": "exorl", "path": str(buffer.resolve()), "files": len(episodes)}}
+    source = {"kind": "exorl", "path": str(buffer.resolve()), "files": len(episodes) + len(skipped or [])}
+    if skipped is not None:
+        source["skipped"] = skipped  # the same list: files skipped below are added before meta.json is written
     with DatasetWriter(out, domain, collector=f"exorl-{collector}", command=command, overwrite=overwrite,
-                       dims=dims, extra_meta=extra, reward_source="exorl") as writer:
+                       dims=dims, extra_meta={"source": source}, reward_source="exorl") as writer:
         for episode in progress_bar(episodes, progress, desc=f"import {domain}", unit="episode"):
-            data = load_episode(episode, dims)
-            discount = data["discount"][1:].reshape(-1) if "discount" in data else None
-            writer.add_episode(
-                observations=data["observation"],
-                actions=data["action"][1:],
-                physics=data["physics"][1:],
-                rewards=reward_columns(data, episode.path, tasks, domain),
-                discount=discount,
-            )
+            try:
+                _import_episode(writer, episode, dims, tasks, domain)
+            except DatasetError as exc:  # raised before the episode's first row is written
+                if skipped is None:
+                    raise DatasetError(f"{exc}{SKIP_BAD_HINT}") from None
+                _refuse(exc, episode.path, skipped)
+        if skipped and writer.episodes == 0:
+            first = skipped[0]
+            raise DatasetError(f"{buffer}: no readable episode; all {len(skipped)} files were skipped "
+                               f"(e.g. {first['file']}: {first['reason']})")
     return Path(out)
+
+
+def _import_episode(writer: DatasetWriter, episode: EpisodeFile, dims: tuple[int, int, int], tasks: list[str],
+                    domain: str) -> None:
+    data = load_episode(episode, dims)
+    discount = data["discount"][1:].reshape(-1) if "discount" in data else None
+    writer.add_episode(
+        observations=data["observation"],
+        actions=data["action"][1:],
+        physics=data["physics"][1:],
+        rewards=reward_columns(data, episode.path, tasks, domain),
+        discount=discount,
+    )
