@@ -57,7 +57,7 @@ def _load_saved(directory: Path, cfg, device: str):
 
 
 def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=None, seed: int = 0,
-                 out: Path | None = None, video: bool = False):
+                 out: Path | None = None, video: bool = False, verify: bool = True):
     """Evaluate and write a CSV (step, task, kind, episode, return, success); returns (path, scores)."""
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
@@ -80,6 +80,12 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
 
             raise UnknownNameError(f"task of {domain}", task, valid)
     dataset = Dataset.open(info["dataset_path"])
+    if verify:  # z inference reads its rewards and states
+        from fbperl.train.setup import verify_dataset
+
+        verify_dataset(dataset, progress=True)
+    if cfg.train.dataset_subset and cfg.train.dataset_subset <= len(dataset):
+        dataset = dataset.subset(cfg.train.dataset_subset, seed=cfg.train.seed)  # the trainer's view of the data
     tasks, goals = run_eval_tasks(Path(run_dir), dataset, domain, tasks)
     with torch.no_grad():
         rollouts = evaluate(model, dataset, domain, tasks=tasks, episodes=episodes, seed=seed,

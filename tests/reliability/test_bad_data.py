@@ -262,6 +262,59 @@ def test_one_flipped_byte_in_any_array_fails_verify(capsys, dataset_copy, name):
     assert_one_line_error(rc, err, f"{name}.npy", "checksum mismatch")
 
 
+def flip_one_float(dataset, name: str = "observation", row: int = 321) -> None:
+    """Change one float32 of ``name`` by its lowest mantissa bit: still finite, the checksum no longer matches."""
+    file = dataset / f"{name}.npy"
+    width = int(np.prod(np.load(file, mmap_mode="r").shape[1:]))
+    data = bytearray(file.read_bytes())
+    data[128 + 4 * row * width] ^= 0x01  # little-endian: the first byte holds the lowest mantissa bits
+    file.write_bytes(bytes(data))
+    values = np.load(file, mmap_mode="r")
+    assert np.isfinite(values).all()
+
+
+def test_training_verifies_checksums_and_refuses_one_changed_float(capsys, tmp_path, dataset_copy):
+    flip_one_float(dataset_copy)
+    run = tmp_path / "run"
+    rc, err = cli(capsys, *train_args(dataset_copy, run, "steps=10"))
+    assert_one_line_error(rc, err, "observation.npy: checksum mismatch in array 'observation'",
+                          "restore or re-create the dataset", "--no-verify")
+    assert_nothing_written(run)
+    rc, err = cli(capsys, *train_args(dataset_copy, run, "steps=10", "--no-verify"))  # the user's choice: recorded
+    assert rc == 0, err
+    assert json.loads((run / "run.json").read_text())["dataset_verified"] is False
+    rc, err = cli(capsys, *train_args(dataset_copy, tmp_path / "again", "steps=10"))  # nothing was "accepted"
+    assert rc == 2 and "checksum mismatch" in err
+
+
+def test_resume_and_eval_verify_checksums_too(capsys, tmp_path, unfinished_run, dataset_copy):
+    assert json.loads((unfinished_run / "run.json").read_text())["dataset_verified"] is True
+    flip_one_float(dataset_copy, "reward_reach_top_left", row=5)  # rewards are not in meta.json's dataset checksum
+    before = tree_digest(unfinished_run)
+    rc, err = cli(capsys, "train", "--resume", unfinished_run, "--no-progress")
+    assert_one_line_error(rc, err, "checksum mismatch in array 'reward_reach_top_left'", "--no-verify")
+    assert tree_digest(unfinished_run) == before
+    rc, err = cli(capsys, "eval", unfinished_run, "--tasks", "reach_top_left", "--episodes", "1",
+                  "--out", tmp_path / "eval.csv")
+    assert_one_line_error(rc, err, "checksum mismatch in array 'reward_reach_top_left'", "--no-verify")
+    assert not (tmp_path / "eval.csv").exists()
+    rc, err = cli(capsys, "train", "--resume", unfinished_run, "--no-progress", "--no-verify")
+    assert rc == 0, err
+    info = json.loads((unfinished_run / "run.json").read_text())
+    assert (info["status"], info["dataset_verified"]) == ("finished", False)
+
+
+def test_serve_leaves_reward_tasks_out_when_the_dataset_fails_its_checksums(tmp_path, unfinished_run, dataset_copy):
+    from fbperl.serve.session import RunSession
+
+    assert sorted(RunSession.load(unfinished_run).task_z) == sorted(Dataset.open(dataset_copy).tasks)
+    flip_one_float(dataset_copy, "next_observation")
+    session = RunSession.load(unfinished_run)
+    assert session.task_z == {}
+    assert "checksum mismatch in array 'next_observation'" in session.dataset_note
+    assert sorted(RunSession.load(unfinished_run, verify=False).task_z) == sorted(Dataset.open(dataset_copy).tasks)
+
+
 def test_flipped_byte_in_an_npy_header(capsys, dataset_copy):
     file = dataset_copy / "action.npy"
     data = bytearray(file.read_bytes())

@@ -20,6 +20,8 @@ def register(subparsers) -> None:
                    help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     p.add_argument("--device", default="cpu", help="torch device for the policy: cpu, cuda or auto (default cpu)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="do not re-hash the run's dataset against meta.json before inferring task z's")
     p.add_argument("--queue", type=int, default=2, help="rollouts that may wait behind the running one (default 2)")
     p.set_defaults(func=run)
 
@@ -39,7 +41,10 @@ def run(args: argparse.Namespace) -> int:
     _check_can_listen(args.host, args.port)
     if not _is_loopback(args.host):
         log.warning("listening on %s: anyone who can reach this address can run rollouts", args.host)
-    app = create_app(run_dir, device=device, queue_size=args.queue)
+    from fbperl.serve.session import RunSession
+
+    session = RunSession.load(run_dir, device=device, verify=not args.no_verify)
+    app = create_app(run_dir, device=device, queue_size=args.queue, session=session)
     print(f"fbperl serve: {run_dir} at http://{_url_host(args.host)}:{args.port}/  (Ctrl+C to stop)", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0

@@ -20,6 +20,8 @@ def register(subparsers) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
     p.add_argument("--wandb", metavar="PROJECT", nargs="?", const="fbperl", help="also log to Weights & Biases")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-verify", action="store_true",
+                   help="do not re-hash the dataset's arrays against meta.json before training (recorded in run.json)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides, e.g. steps=1000 net=small")
     p.set_defaults(func=run_train)
 
@@ -31,6 +33,7 @@ def register(subparsers) -> None:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", help="CSV to write (default RUN/evaluations/<checkpoint>_seed<seed>.csv)")
     e.add_argument("--video", action="store_true", help="also write an MP4 per task (needs a GL backend + fbperl[video])")
+    e.add_argument("--no-verify", action="store_true", help="do not re-hash the dataset against meta.json first")
     e.set_defaults(func=run_eval)
 
 
@@ -43,7 +46,8 @@ def run_train(args: argparse.Namespace) -> int:
         if args.resume:
             if args.agent or args.data or args.out or args.config or args.overrides:
                 raise ConfigError("--resume RUN takes no other arguments: the run folder holds its config")
-            result = resume(args.resume, progress=not args.no_progress, wandb_project=args.wandb)
+            result = resume(args.resume, progress=not args.no_progress, wandb_project=args.wandb,
+                            verify=not args.no_verify)
         else:
             missing = [flag for flag, value in (("--agent", args.agent), ("--data", args.data), ("--out", args.out))
                        if not value]
@@ -56,7 +60,7 @@ def run_train(args: argparse.Namespace) -> int:
             domain = read_meta(Path(args.data))["domain"]
             cfg = resolve_config(args.agent, args.config, args.overrides, domain=domain)
             result = train(cfg, args.data, args.out, overwrite=args.overwrite, progress=not args.no_progress,
-                           wandb_project=args.wandb)
+                           wandb_project=args.wandb, verify=not args.no_verify)
     except DivergenceError as exc:
         print(f"fbperl: diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -77,6 +81,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     path, scores = evaluate_run(Path(args.run), tasks=args.tasks, episodes=args.episodes,
                                 checkpoint=args.checkpoint, seed=args.seed,
-                                out=Path(args.out) if args.out else None, video=args.video)
+                                out=Path(args.out) if args.out else None, video=args.video,
+                                verify=not args.no_verify)
     _print_scores(f"wrote {path}", scores)
     return 0

@@ -338,16 +338,30 @@ def check_array_shapes(file: Path, meta: dict[str, Any]) -> None:
                                f"{meta['physics_dim']} need {tuple(expected)}")
 
 
-def verify_checksums(path: Path, meta: dict[str, Any]) -> dict[str, str]:
-    """Re-hash every array; DatasetError on the first mismatch or non-finite value."""
+# Below this size the check takes well under a second: no progress bar.
+VERIFY_BAR_BYTES = 256 << 20
+
+
+def verify_checksums(path: Path, meta: dict[str, Any], *, finite: bool = True,
+                     progress: bool | None = False) -> dict[str, str]:
+    """Re-hash every array (streaming); DatasetError naming the array on the first mismatch or,
+    when ``finite``, non-finite value. ``progress`` None shows a bar on a terminal for large datasets."""
+    from fbperl.data.progress import progress_bar
+
+    files = {name: Path(path) / info["file"] for name, info in meta["arrays"].items()}
+    total = sum(file.stat().st_size for file in files.values() if file.is_file())
+    show = False if total < VERIFY_BAR_BYTES else progress
     results = {}
-    for name, info in meta["arrays"].items():
-        file = path / info["file"]
-        sha, finite = hash_file_data(file, np.dtype(info["dtype"]))
-        if sha != info["sha256"]:
-            raise DatasetError(f"{file}: checksum mismatch (stored {info['sha256'][:12]}…, found {sha[:12]}…)")
-        if not finite:
-            raise DatasetError(f"{file}: contains NaN/Inf values")
-        results[name] = sha
+    with progress_bar(progress=show, total=total, unit="B", unit_scale=True, unit_divisor=1024,
+                      desc=f"verify {Path(path).name}") as bar:
+        for name, info in meta["arrays"].items():
+            file = files[name]
+            sha, all_finite = hash_file_data(file, np.dtype(info["dtype"]), finite=finite, on_bytes=bar.update)
+            if sha != info["sha256"]:
+                raise DatasetError(f"{file}: checksum mismatch in array {name!r} (stored {info['sha256'][:12]}…, "
+                                   f"found {sha[:12]}…)")
+            if not all_finite:
+                raise DatasetError(f"{file}: contains NaN/Inf values")
+            results[name] = sha
     return results
 

@@ -123,23 +123,30 @@ def check_npy_file(path: Path, dtype: np.dtype, shape: tuple[int, ...]) -> int:
     return offset
 
 
-def hash_file_data(path: Path, dtype: np.dtype | None = None) -> tuple[str, bool]:
-    """(sha256 of the data bytes after the header, whether every value is finite)."""
+def hash_file_data(path: Path, dtype: np.dtype | None = None, *, finite: bool = True,
+                   on_bytes=None) -> tuple[str, bool]:
+    """(sha256 of the data bytes after the header, whether every value is finite).
+
+    Streams the file in ``HASH_CHUNK`` pieces; ``finite=False`` skips the finiteness check (then
+    reported as True); ``on_bytes(n)`` is called after each piece (a progress bar).
+    """
     dtype_found, _shape, offset = read_npy_header(path)
     dtype = np.dtype(dtype or dtype_found)
-    digest, finite = hashlib.sha256(), True
-    check_finite = dtype.kind == "f"
+    digest, all_finite = hashlib.sha256(), True
+    check_finite = finite and dtype.kind == "f"
     with open(path, "rb") as fh:
         fh.seek(offset)
         pending = b""
         while chunk := fh.read(HASH_CHUNK):
             digest.update(chunk)
+            if on_bytes is not None:
+                on_bytes(len(chunk))
             if check_finite:
                 data = pending + chunk
                 usable = len(data) - len(data) % dtype.itemsize
-                finite &= bool(np.isfinite(np.frombuffer(data[:usable], dtype=dtype)).all())
+                all_finite &= bool(np.isfinite(np.frombuffer(data[:usable], dtype=dtype)).all())
                 pending = data[usable:]
-    return digest.hexdigest(), finite
+    return digest.hexdigest(), all_finite
 
 
 def hash_array(array: np.ndarray) -> str:

@@ -46,8 +46,9 @@ class RunSession:
         return self.info["domain"]
 
     @classmethod
-    def load(cls, run_dir: str | Path, device: str = "cpu") -> "RunSession":
-        """Load the run's inference model and infer every relabelled task's z once."""
+    def load(cls, run_dir: str | Path, device: str = "cpu", verify: bool = True) -> "RunSession":
+        """Load the run's inference model and infer every relabelled task's z once (from a dataset whose
+        checksums are verified first unless ``verify=False``; a mismatch leaves reward tasks unavailable)."""
         from fbperl.evaluation_run import load_run_model
 
         run_dir = Path(run_dir)
@@ -55,7 +56,7 @@ class RunSession:
             raise CheckpointError(f"run folder {run_dir} does not exist")
         model, info, cfg = load_run_model(run_dir, device=device)
         session = cls(run_dir, model, info, cfg)
-        session.task_z, session.dataset_note = _infer_task_z(model, info, cfg)
+        session.task_z, session.dataset_note = _infer_task_z(model, info, cfg, verify)
         return session
 
     def describe(self) -> dict[str, Any]:
@@ -82,7 +83,7 @@ class RunSession:
         }
 
 
-def _infer_task_z(model, info: dict[str, Any], cfg) -> tuple[dict[str, torch.Tensor], str | None]:
+def _infer_task_z(model, info: dict[str, Any], cfg, verify: bool = True) -> tuple[dict[str, torch.Tensor], str | None]:
     """z of every task of the domain that the dataset has rewards for; a note for the rest."""
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
@@ -90,7 +91,7 @@ def _infer_task_z(model, info: dict[str, Any], cfg) -> tuple[dict[str, torch.Ten
 
     path = info.get("dataset_path")
     try:
-        dataset = Dataset.open(path)
+        dataset = Dataset.open(path, verify=verify)
     except (DatasetError, OSError, TypeError) as exc:
         note = f"dataset {path} cannot be opened ({str(exc).splitlines()[0]}): reward tasks are unavailable"
         log.warning(note)

@@ -23,12 +23,13 @@ def _open_dataset(path, verify: bool = False):
 
 
 def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress: bool = True,
-          tensorboard: bool = True, wandb_project: str | None = None) -> TrainResult:
-    """Validate everything first (dataset, dims, tasks), then create the run folder and train."""
+          tensorboard: bool = True, wandb_project: str | None = None, verify: bool = True) -> TrainResult:
+    """Validate everything first (dataset checksums unless ``verify=False``, dims, tasks), then create
+    the run folder and train."""
     from fbperl.data.dataset import check_finite_columns
     from fbperl.envs import domain_spec
     from fbperl.train.rundirs import prepare_run_dir, write_run_files
-    from fbperl.train.setup import eval_tasks_for, resolve_device
+    from fbperl.train.setup import eval_tasks_for, resolve_device, verify_dataset
 
     validate(cfg)
     validate_for_device(cfg.train, resolve_device(cfg.train.device).type)  # before the run folder exists
@@ -36,6 +37,8 @@ def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress:
     dataset = _open_dataset(data_path)
     spec = domain_spec(dataset.domain)
     dataset.validate_for_domain(spec.name)
+    if verify:
+        verify_dataset(dataset, progress)
     check_finite_columns(dataset)
     if cfg.train.eval_episodes > 0:
         eval_tasks_for(dataset, dataset.domain)
@@ -43,18 +46,20 @@ def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress:
         raise FbperlError(f"dataset_subset={cfg.train.dataset_subset} exceeds the {len(dataset)} transitions "
                           f"of {dataset.path}")
     prepare_run_dir(Path(out_dir), overwrite)
-    write_run_files(Path(out_dir), cfg, dataset)
+    write_run_files(Path(out_dir), cfg, dataset, verified=verify)
     trainer = Trainer(cfg, dataset, Path(out_dir), progress=progress, tensorboard=tensorboard,
                       wandb_project=wandb_project)
     return trainer.run()
 
 
 def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
-           wandb_project: str | None = None) -> TrainResult:
-    """Continue a run from its latest checkpoint, refusing a dataset that changed since."""
+           wandb_project: str | None = None, verify: bool = True) -> TrainResult:
+    """Continue a run from its latest checkpoint, refusing a dataset that changed since (its meta.json
+    checksum, and unless ``verify=False`` its arrays' checksums)."""
     from fbperl.rundir import MODEL_DIR, remove_stale_temp_files
     from fbperl.train import checkpoint as ckpt
     from fbperl.train.rundirs import read_run, update_run_json
+    from fbperl.train.setup import verify_dataset
 
     out_dir = Path(out_dir)
     info, cfg = read_run(out_dir)
@@ -65,6 +70,8 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     if dataset.checksum != info["dataset_checksum"]:
         raise CheckpointError(f"cannot resume {out_dir}: the dataset at {info['dataset_path']} changed "
                               f"(checksum {dataset.checksum[:12]} != {info['dataset_checksum'][:12]})")
+    if verify:
+        verify_dataset(dataset, progress)
     path = ckpt.latest_checkpoint(out_dir)
     payload = ckpt.load_checkpoint(path) if path is not None else None
     if payload is not None and isinstance(payload.get("config"), dict):
@@ -83,7 +90,8 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     else:  # killed before the first checkpoint: start over in the same folder
         trainer.metrics_log.truncate_after(0)
         trainer.eval_log.truncate_after(0)
-    update_run_json(out_dir, status="running", failure=None)
+    update_run_json(out_dir, status="running", failure=None, signal=None,
+                    dataset_verified=bool(info.get("dataset_verified", True)) and verify)
     return trainer.run()
 
 

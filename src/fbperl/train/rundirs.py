@@ -60,7 +60,7 @@ def prepare_run_dir(out_dir: Path, overwrite: bool) -> None:
             out_dir.unlink()
 
 
-def write_run_files(out_dir: Path, cfg: Config, dataset) -> None:
+def write_run_files(out_dir: Path, cfg: Config, dataset, verified: bool = True) -> None:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out_dir / CONFIG_YAML, cfg.to_yaml().encode())
@@ -68,7 +68,7 @@ def write_run_files(out_dir: Path, cfg: Config, dataset) -> None:
     atomic_write_json(out_dir / RUN_JSON, {
         "agent": cfg.agent_name, "label": cfg.train.label, "domain": dataset.domain, "dataset": dataset.name,
         "dataset_path": str(Path(dataset.path).resolve()), "dataset_checksum": dataset.checksum,
-        "dataset_transitions": cfg.train.dataset_subset or len(dataset), "net": cfg.net,
+        "dataset_transitions": cfg.train.dataset_subset or len(dataset), "dataset_verified": verified, "net": cfg.net,
         "seed": cfg.train.seed, "steps_total": cfg.train.steps, "steps_done": 0, "status": "running",
         "failure": None, "started": _now(), "updated": _now(),
     })

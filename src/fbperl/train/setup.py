@@ -67,6 +67,18 @@ def configure_torch(t: TrainConfig, device: torch.device, net: str = "thesis") -
     return settings
 
 
+def verify_dataset(dataset, progress: bool = True) -> None:
+    """Re-hash every array of ``dataset`` against its meta.json before a run reads it (streaming, with
+    a progress bar on a terminal for large datasets); DatasetError naming the array on a mismatch."""
+    from fbperl.data.dataset import verify_checksums
+
+    try:
+        verify_checksums(dataset.path, dataset.meta, finite=False, progress=None if progress else False)
+    except DatasetError as exc:
+        raise DatasetError(f"{exc}; the data changed after it was written: restore or re-create the dataset "
+                           "(--no-verify skips this check)") from None
+
+
 def evaluates_goals(domain: str) -> bool:
     """Whether a run's zero-shot evaluation also reaches goals (the maze's, from ``eval_goal_starts``)."""
     return domain == "point_mass_maze"
