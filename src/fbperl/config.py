@@ -294,10 +294,26 @@ def parse_overrides(pairs: list[str]) -> list[tuple[str, str]]:
     return out
 
 
+RECIPES_DIR = Path(__file__).parent / "configs"  # shipped, measured recipes: ``--config NAME``
+
+
+def recipe_names() -> list[str]:
+    """Names of the shipped recipes (``src/fbperl/configs/NAME.yaml``), usable as ``--config NAME``."""
+    return sorted(p.stem for p in RECIPES_DIR.glob("*.yaml"))
+
+
+def recipe_path(name: str) -> Path:
+    return RECIPES_DIR / f"{name}.yaml"
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML config file, or a shipped recipe by name (``maze-cpu``) when no such file exists."""
     path = Path(path)
+    if not path.is_file() and path.suffix == "" and path.name in recipe_names() and len(path.parts) == 1:
+        path = recipe_path(path.name)
     if not path.is_file():
-        raise ConfigError(f"config file {path} does not exist")
+        recipes = ", ".join(recipe_names()) or "none"
+        raise ConfigError(f"config file {path} does not exist (shipped recipes, usable by name: {recipes})")
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:

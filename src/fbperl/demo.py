@@ -128,8 +128,15 @@ def _ensure_dataset(path: Path, settings: DemoSettings, progress: bool) -> Path:
     return path
 
 
+def ci95(values) -> float:
+    """Half-width of the normal-approximation 95% confidence interval of the mean of ``values``."""
+    values = np.asarray(values, dtype=float)
+    return float(1.96 * values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
+
+
 def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettings) -> pd.DataFrame:
-    """Final-step returns and final distances to the target, for the agent and a random policy."""
+    """Final-step returns (mean, 95% CI over episodes) and final distances, for the agent and a random
+    policy, and goal success from the top-left start and from random starts."""
     from fbperl.envs.maze_controller import controller_returns
     from fbperl.evaluate import evaluate
 
@@ -137,29 +144,35 @@ def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettin
     final = frame[frame["step"] == frame["step"].max()]
     random_policy = RandomPolicy(dataset.action_dim, settings.seed)
     baseline = evaluate(random_policy, dataset, DOMAIN, tasks=tasks, episodes=settings.eval_episodes,
-                        seed=settings.seed + 99, z_states=10, goals=False)
+                        seed=settings.seed + 99, z_states=10, goals=True, goal_starts=("anywhere",))
     rows = []
     for task in tasks:
         mine = final[final["task"] == task]
         rnd = baseline[task].results
-        rows.append({"task": task, settings.agent: mine["return"].mean(), "agent_std": mine["return"].std(ddof=0),
+        rows.append({"task": task, "agent": mine["return"].mean(), "agent_ci": ci95(mine["return"]),
                      "random policy": float(np.mean([r.ret for r in rnd])),
                      "controller": float(controller_returns(task, episodes=min(3, settings.eval_episodes),
                                                             seed=settings.seed).mean()),
                      "distance": mine["distance"].mean(),
-                     "random distance": float(np.mean([r.distance for r in rnd])), "goal success": np.nan})
-    goals = final[final["kind"] == "goal"]
-    if len(goals):
-        rows.append({"task": f"goals ({goals['task'].nunique()} in 4 rooms)", settings.agent: goals["return"].mean(),
-                     "agent_std": goals["return"].std(ddof=0), "random policy": np.nan,
-                     "controller": np.nan, "distance": goals["distance"].mean(), "random distance": np.nan,
-                     "goal success": goals["success"].astype(float).mean()})
+                     "random distance": float(np.mean([r.distance for r in rnd])), "goal success": np.nan,
+                     "random goal success": np.nan})
+    random_anywhere = [r for key, ro in baseline.items() if key.startswith("goal_anywhere:") for r in ro.results]
+    for kind, label in (("goal", "from the top-left start"), ("goal_anywhere", "from random starts")):
+        goals = final[final["kind"] == kind]
+        if not len(goals):
+            continue
+        rows.append({"task": f"goals ({goals['task'].nunique()} in 4 rooms), {label}", "agent": goals["return"].mean(),
+                     "agent_ci": ci95(goals["return"]), "random policy": np.nan, "controller": np.nan,
+                     "distance": goals["distance"].mean(), "random distance": np.nan,
+                     "goal success": goals["success"].astype(float).mean(),
+                     "random goal success": (float(np.mean([r.success for r in random_anywhere]))
+                                             if kind == "goal_anywhere" and random_anywhere else np.nan)})
     return pd.DataFrame(rows)
 
 
 def format_table(table: pd.DataFrame, agent: str) -> str:
-    lines = [f"| task | {agent} return | random policy return | map-aware controller return "
-             f"| final distance to target (random) | goal success |", "|---|---:|---:|---:|---:|---:|"]
+    lines = [f"| task | {agent} return (± 95% CI) | random policy return | map-aware controller return "
+             f"| final distance to target (random) | goal success (random) |", "|---|---:|---:|---:|---:|---:|"]
     for _, row in table.iterrows():
         rnd = "" if np.isnan(row["random policy"]) else f"{row['random policy']:.1f}"
         ceiling = "" if np.isnan(row["controller"]) else f"{row['controller']:.0f}"
@@ -167,8 +180,10 @@ def format_table(table: pd.DataFrame, agent: str) -> str:
         if not np.isnan(row["random distance"]):
             distance += f" ({row['random distance']:.3f})"
         success = "" if np.isnan(row["goal success"]) else f"{100 * row['goal success']:.0f}%"
-        lines.append(f"| {row['task']} | {row[agent]:.1f} ± {row['agent_std']:.1f} | {rnd} | {ceiling} | {distance} "
-                     f"| {success} |")
+        if not np.isnan(row["random goal success"]):
+            success += f" ({100 * row['random goal success']:.0f}%)"
+        ci = "" if np.isnan(row["agent_ci"]) else f" ± {row['agent_ci']:.1f}"
+        lines.append(f"| {row['task']} | {row['agent']:.1f}{ci} | {rnd} | {ceiling} | {distance} | {success} |")
     return "\n".join(lines)
 
 
@@ -189,5 +204,15 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings) -> 
         z = reward_task_z(model, dataset, task, rows)
         ro = rollout(model, DOMAIN, task, settings.trajectories_per_task, seed=settings.seed + 7 + i, z=z, record=True)
         paths[task] = ro.trajectories
-    files += plot_maze_trajectories(paths, out_dir / "trajectories", title="zero-shot trajectories (start o, end x)")
+    files += plot_maze_trajectories(paths, out_dir / "trajectories",
+                                    title=f"{settings.agent}: zero-shot reach tasks from their start (start o, end x)")
+    from fbperl.envs.maze import GOALS, goal_observation
+
+    goal_paths = {}
+    for j, (name, xy) in enumerate(GOALS.items()):
+        ro = rollout(model, DOMAIN, f"goal_anywhere:{name}", settings.trajectories_per_task,
+                     seed=settings.seed + 300 + j, goal_obs=goal_observation(xy), record=True, start="anywhere")
+        goal_paths[name] = ro.trajectories
+    files += plot_maze_trajectories(goal_paths, out_dir / "goal_trajectories", goals=GOALS,
+                                    title=f"{settings.agent}: zero-shot goals (*) from random starts (start o, end x)")
     return files

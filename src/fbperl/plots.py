@@ -60,8 +60,9 @@ def draw_maze(ax) -> None:
     ax.set_yticks([])
 
 
-def plot_maze_trajectories(trajectories: dict[str, np.ndarray], path: Path, title: str = "") -> list[Path]:
-    """One panel per task: every episode's (x, y) path from start (o) to end (x)."""
+def plot_maze_trajectories(trajectories: dict[str, np.ndarray], path: Path, title: str = "",
+                           goals: dict[str, tuple[float, float]] | None = None) -> list[Path]:
+    """One panel per task: every episode's (x, y) path from start (o) to end (x); ``goals`` marks a panel's goal (*)."""
     n = len(trajectories)
     cols = min(4, n)
     rows = int(np.ceil(n / cols))
@@ -72,6 +73,8 @@ def plot_maze_trajectories(trajectories: dict[str, np.ndarray], path: Path, titl
             ax.plot(episode[:, 0], episode[:, 1], lw=0.8, alpha=0.8)
             ax.plot(*episode[0, :2], "o", ms=3, color="k")
             ax.plot(*episode[-1, :2], "x", ms=4, color="k")
+        if goals is not None and task in goals:
+            ax.plot(*goals[task], "*", ms=9, color="tab:orange", markeredgecolor="k", markeredgewidth=0.5)
         ax.set_title(task, fontsize=9)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")

@@ -60,7 +60,8 @@ def _collect(domain: str, recipe: dict, path: Path, echo: Callable[[str], None],
 
     echo(f"collecting {path} ({domain}, {recipe['algo']}, {recipe['transitions']} transitions)")
     collect(domain, recipe["algo"], int(recipe["transitions"]), path, seed=int(recipe.get("seed", 0)),
-            episode_length=recipe.get("episode_length"), progress=progress, start=start_for(recipe, domain))
+            episode_length=recipe.get("episode_length"), progress=progress, start=start_for(recipe, domain),
+            options=dict(recipe.get("options") or {}))
     # every task of the domain: zero-shot evaluation infers each task's z from its reward column
     from fbperl.data.relabel import relabel
     from fbperl.envs import list_tasks

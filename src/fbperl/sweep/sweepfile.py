@@ -8,6 +8,7 @@ A sweep file names the axes of the grid and the config overrides of its runs::
     datasets:                                # name -> path (``{domain}``, ``{sweep_dir}`` filled in)
       rnd: data/{domain}/rnd
       tiny: {path: "{sweep_dir}/data/{domain}-random", collect: {algo: random, transitions: 2000}}
+      held: {path: ..., collect: {algo: random, transitions: 100k, options: {hold: 25}}}  # collector options
     sizes: [100k, 10M]                       # transitions of the dataset subset; ``full`` = all of it
     seeds: [0, 1, 2]                         # or a count: 3 -> 0, 1, 2
     overrides: {net: demo, steps: 200}       # every run (a mapping or a list of key=value)
@@ -38,7 +39,7 @@ TOP_LEVEL_KEYS = ("name", "description", "agents", "domains", "datasets", "sizes
                   "domain_overrides", "agent_overrides", "variants", "exclude", "resources", "out", "data_root")
 REQUIRED_KEYS = ("agents", "domains", "datasets", "seeds")
 RESOURCE_KEYS = ("cpus_per_run", "gpus_per_run", "max_retries", "max_concurrent")
-COLLECT_KEYS = ("algo", "transitions", "seed", "episode_length", "start")
+COLLECT_KEYS = ("algo", "transitions", "seed", "episode_length", "start", "options")
 EXCLUDE_KEYS = ("agent", "domain", "dataset", "size", "seed", "variant")
 AXIS_KEYS = {"seed": "seeds", "dataset_subset": "sizes", "label": "variants"}  # config keys the grid itself sets
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
@@ -184,6 +185,10 @@ def _collect(value: Any, where: str) -> dict[str, Any] | None:
     per_domain = start.values() if isinstance(start, dict) else [start]
     if not all(isinstance(name, str) for name in per_domain):
         raise SweepFileError(f"{where}.start: expected a start name or a mapping domain -> start name, got {start!r}")
+    options = collect.get("options", {})
+    if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+        raise SweepFileError(f"{where}.options: expected a mapping of collector options (e.g. {{hold: 25}}), "
+                             f"got {options!r}")
     return collect
 
 

@@ -52,8 +52,7 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
     spec = domain_spec(domain)
     cls = explorer_class(algo)
     if algo == "random":
-        build_config(cls.Config, options, algo)  # rejects any option
-        return cls(spec.obs_dim, spec.action_dim, seed)
+        return cls(spec.obs_dim, spec.action_dim, seed, build_config(cls.Config, options, algo))
     valid = {f.name for f in fields(cls.Config)}
     domain_defaults = {k: v for k, v in DOMAIN_OPTIONS.get(domain, {}).items() if k in valid}
     config = build_config(cls.Config, {**domain_defaults, **(options or {})}, algo)
