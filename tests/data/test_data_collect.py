@@ -91,3 +91,42 @@ def test_coverage_plot(tmp_path):
     png = plot_coverage({"a": rng.uniform(-0.3, 0.3, (500, 2)), "b": rng.normal(0, 0.05, (500, 2))},
                         tmp_path / "coverage.png", title="test")
     assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_random_collector_holds_each_draw_for_hold_steps(tmp_path):
+    from fbperl.data import Dataset
+    from fbperl.data.collect import make_explorer
+    from fbperl.errors import ConfigError
+
+    path = collect("point_mass_maze", "random", 600, tmp_path / "held", seed=0, episode_length=200,
+                   options={"hold": 25}, progress=False, start="anywhere")
+    data = Dataset.open(path)
+    actions, episode = np.asarray(data.action), np.asarray(data.episode)
+    assert data.meta["collection"]["config"] == {"hold": 25}
+    for e in np.unique(episode):
+        rows = actions[episode == e]
+        assert len(rows) == 200
+        blocks = rows.reshape(8, 25, 2)
+        assert np.all(blocks == blocks[:, :1]), "each draw is held for exactly 25 steps"
+        assert len(np.unique(blocks[:, 0, 0])) == 8  # and a new uniform draw after each block
+    assert np.all(np.abs(actions) <= 1)
+    # hold=1 is the i.i.d. stream of the plain random collector, draw for draw
+    plain = Dataset.open(collect("point_mass_maze", "random", 300, tmp_path / "plain", seed=3, progress=False))
+    iid = Dataset.open(collect("point_mass_maze", "random", 300, tmp_path / "iid", seed=3, options={"hold": 1},
+                               progress=False))
+    np.testing.assert_array_equal(np.asarray(plain.action), np.asarray(iid.action))
+    with pytest.raises(ConfigError, match="hold=0: must be at least 1"):
+        make_explorer("random", "point_mass_maze", 0, {"hold": 0})
+    with pytest.raises(ConfigError, match="unknown random collector option"):
+        make_explorer("random", "point_mass_maze", 0, {"holdd": 3})
+
+
+def test_held_random_actions_move_the_maze_mass_farther(tmp_path):
+    from fbperl.data import Dataset
+
+    speeds = {}
+    for hold in (1, 25):
+        data = Dataset.open(collect("point_mass_maze", "random", 2000, tmp_path / f"h{hold}", seed=0,
+                                    episode_length=500, options={"hold": hold}, progress=False, start="anywhere"))
+        speeds[hold] = float(np.abs(np.asarray(data.observation)[:, 2:]).mean())
+    assert speeds[25] > 2.5 * speeds[1], speeds
