@@ -14,21 +14,15 @@ import torch
 
 from fbperl.data import Dataset
 from fbperl.envs import VectorEnv, list_tasks
+from fbperl.rundir import GOAL_ANYWHERE_PREFIX, GOAL_PREFIX, is_goal_task  # noqa: F401  (re-exported)
 
 GOAL_EVAL_TASK = "reach_top_left"  # any maze task: goal episodes score by distance, not by its reward
-GOAL_PREFIX = "goal:"  # maze goals from the task's top-left start (the thesis's goal evaluation)
-GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goals from rest at a uniform free position (the playground's case)
 GOAL_STARTS = {"default": GOAL_PREFIX, "anywhere": GOAL_ANYWHERE_PREFIX}
 
 
 def goal_starts(setting: str) -> tuple[str, ...]:
     """The ``eval_goal_starts`` config value -> the start distributions of the goal evaluation."""
     return ("default", "anywhere") if setting == "both" else (setting,)
-
-
-def is_goal_task(name: str) -> bool:
-    """True for a goal-reaching evaluation entry (``goal:NAME`` or ``goal_anywhere:NAME``)."""
-    return name.startswith((GOAL_PREFIX, GOAL_ANYWHERE_PREFIX))
 
 
 @dataclass

@@ -33,6 +33,13 @@ MODEL_DIR = "model"
 TB_DIR = "tb"
 
 EVAL_COLUMNS = ["step", "task", "kind", "episode", "return", "success", "distance"]
+GOAL_PREFIX = "goal:"  # eval.csv task of a maze goal from the task's top-left start (the thesis's goal evaluation)
+GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goal from rest at a uniform free position (the playground's case)
+
+
+def is_goal_task(name: str) -> bool:
+    """True for a goal-reaching evaluation entry (``goal:NAME`` or ``goal_anywhere:NAME``), not a reward task."""
+    return name.startswith((GOAL_PREFIX, GOAL_ANYWHERE_PREFIX))
 STATUSES = ("running", "finished", "failed", "diverged")
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fbperl.report.collect import GroupKey, Run
+from fbperl.rundir import is_goal_task
 from fbperl.report.reference import TASK_ORDER
 
 VARIANTS = ("final", "best")
@@ -87,7 +88,10 @@ def group_runs(
     groups, issues = [], []
     for key in sorted(by_key):
         members = sorted(by_key[key], key=lambda r: (r.seed, str(r.path)))
-        tasks = _ordered_tasks({t for r in members for t in r.scores}, task_order.get(key.domain, []))
+        # reward tasks only: maze goal entries (goal:NAME, goal_anywhere:NAME) are not thesis tasks and would
+        # dilute every aggregate; their returns and success rates stay in each run's eval.csv
+        tasks = _ordered_tasks({t for r in members for t in r.scores if not is_goal_task(t)},
+                               task_order.get(key.domain, []))
         kept, group_issues = _split_partial(members, tasks, include_partial)
         issues += group_issues + _dataset_mix_issues(key, members)
         if not kept:
