@@ -33,6 +33,14 @@ class EnvironmentError_(FbperlError):
     """A simulator problem the user can fix (e.g. no GL backend for rendering)."""
 
 
+class UnsupportedSpaceError(EnvironmentError_):
+    """A Gymnasium environment or Minari dataset whose observation or action space fbperl cannot represent."""
+
+
+class RewardFunctionError(FbperlError):
+    """A user's reward function that raised, or returned the wrong shape or non-finite values."""
+
+
 class CheckpointError(FbperlError):
     """A run directory or checkpoint that cannot be resumed or loaded."""
 

@@ -37,7 +37,8 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
     from fbperl.envs import domain_spec
 
     spec = domain_spec(info["domain"])
-    agent = make_agent(cfg, spec.obs_dim, spec.action_dim, device=device, domain=info["domain"])
+    agent = make_agent(cfg, spec.obs_dim, spec.action_dim, discrete=spec.discrete, device=device,
+                       domain=info["domain"])
     agent.load_state_dict(ckpt.load_checkpoint(path)["agent"])
     return agent.model.eval(), info, cfg
 
@@ -73,13 +74,13 @@ def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=No
         require("imageio_ffmpeg", "video", "writing MP4 videos")
     model, info, cfg = load_run_model(Path(run_dir), checkpoint)
     domain = info["domain"]
+    dataset = Dataset.open(info["dataset_path"])  # first: opening it registers its reward-function tasks
     valid = list_tasks(domain)
     for task in tasks or []:
         if not is_goal_task(task) and task not in valid:
             from fbperl.errors import UnknownNameError
 
             raise UnknownNameError(f"task of {domain}", task, valid)
-    dataset = Dataset.open(info["dataset_path"])
     if verify:  # z inference reads its rewards and states
         from fbperl.train.setup import verify_dataset
 

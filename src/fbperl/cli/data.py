@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     _add_import(commands)
     _add_relabel(commands)
     _add_info(commands)
+    from fbperl.cli.data_ecosystem import add_minari_commands
+
+    add_minari_commands(commands)  # import-minari, export-minari
 
 
 def _progress(args) -> bool | None:
@@ -28,7 +31,8 @@ def _progress(args) -> bool | None:
 
 def _add_collect(commands) -> None:
     p = commands.add_parser("collect", help="explore a domain and write a dataset")
-    p.add_argument("--domain", required=True)
+    p.add_argument("--domain", "--env", dest="domain", required=True,
+                   help="an fbperl domain, or gymnasium:ID for any Gymnasium environment (e.g. gymnasium:Pendulum-v1)")
     p.add_argument("--algo", required=True, help="random | rnd | diayn")
     p.add_argument("--transitions", required=True, type=int)
     p.add_argument("--out", required=True, type=Path)
@@ -96,9 +100,12 @@ def _import(args) -> int:
 
 
 def _add_relabel(commands) -> None:
-    p = commands.add_parser("relabel", help="add reward columns computed from the stored physics")
+    p = commands.add_parser("relabel", help="add reward columns computed from the stored physics or reward functions")
     p.add_argument("dataset", type=Path)
-    p.add_argument("--task", action="append", required=True, help="task name (repeatable)")
+    p.add_argument("--task", action="append", default=[], help="task name (repeatable)")
+    p.add_argument("--reward", action="append", default=[], metavar="[NAME=]MODULE:FUNCTION",
+                   help="a reward function f(obs, action, next_obs) -> (n,) as a new task (default name: the "
+                        "function's); repeatable")
     p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count for big data)")
     p.add_argument("--force", action="store_true", help="recompute tasks that are already stored")
     p.add_argument("--quiet", action="store_true")
@@ -108,7 +115,14 @@ def _add_relabel(commands) -> None:
 def _relabel(args) -> int:
     from fbperl.data.relabel import relabel
 
-    status = relabel(args.dataset, args.task, workers=args.workers, force=args.force, progress=_progress(args))
+    tasks = list(args.task)
+    if args.reward:
+        from fbperl.cli.data_ecosystem import register_reward_options
+
+        tasks += register_reward_options(args.dataset, args.reward)
+    if not tasks:
+        raise ConfigError("relabel needs at least one --task or --reward")
+    status = relabel(args.dataset, tasks, workers=args.workers, force=args.force, progress=_progress(args))
     for task, state in status.items():
         print(f"{task}: {state}")
     return 0

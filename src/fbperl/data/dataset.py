@@ -88,6 +88,9 @@ class Dataset:
             arrays[name] = np.memmap(file, dtype=dtype, mode="r", offset=offset, shape=shape)
         if verify:
             verify_checksums(path, meta)
+        from fbperl.envs.reward_functions import register_recorded_tasks
+
+        register_recorded_tasks(meta["domain"], meta.get("tasks", {}))  # its reward-function tasks (by import path)
         return cls(path, meta, arrays)
 
     # ----------------------------------------------------------------- sizes and names

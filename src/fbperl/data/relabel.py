@@ -115,19 +115,30 @@ def relabel(path: str | Path, tasks: list[str], workers: int | None = None, forc
     todo = [task for task in tasks if force or task not in dataset.tasks]
     status = {task: "cached" for task in tasks if task not in todo}
     if todo:
-        workers = default_workers(len(dataset)) if workers is None else max(1, int(workers))
-        columns = compute_rewards(dataset, todo, workers, progress, chunk_size)
+        from fbperl.data.relabel_functions import function_columns, function_source, split_function_tasks
+
+        function_tasks, physics_tasks = split_function_tasks(dataset, todo)  # reward functions: (s, a, s') rows
+        columns = function_columns(dataset, function_tasks, progress)
+        if physics_tasks:
+            workers = default_workers(len(dataset)) if workers is None else max(1, int(workers))
+            columns.update(compute_rewards(dataset, physics_tasks, workers, progress, chunk_size))
         for task in todo:
             if not np.isfinite(columns[task]).all():
                 raise DatasetError(f"{dataset.path}: task {task!r} produced NaN/Inf rewards; nothing written")
         for task in todo:
-            add_reward_column(dataset.path, task, columns[task], source="relabel")
+            if task in function_tasks:
+                add_reward_column(dataset.path, task, columns[task], source="function",
+                                  extra=function_source(dataset.domain, task))
+            else:
+                add_reward_column(dataset.path, task, columns[task], source="relabel")
             status[task] = "relabelled"
     return {task: status[task] for task in tasks}
 
 
-def add_reward_column(path: Path, task: str, rewards: np.ndarray, source: str) -> None:
-    """Write ``reward_<task>.npy`` atomically, then record it in meta.json (also atomically)."""
+def add_reward_column(path: Path, task: str, rewards: np.ndarray, source: str, extra: dict | None = None) -> None:
+    """Write ``reward_<task>.npy`` atomically, then record it in meta.json (also atomically).
+
+    ``extra``: more fields of the task's meta.json entry (a reward function's import path)."""
     name = reward_array_name(task)
     meta = json.loads((path / META_JSON).read_text())
     rewards = np.ascontiguousarray(rewards, dtype=np.float32)
@@ -138,6 +149,7 @@ def add_reward_column(path: Path, task: str, rewards: np.ndarray, source: str) -
     meta["arrays"][name] = {"file": f"{name}.npy", "dtype": rewards.dtype.str, "shape": [len(rewards)], "sha256": sha}
     meta.setdefault("tasks", {})[task] = {
         "source": source, "mujoco": versions["mujoco"], "dm_control": versions["dm_control"], "created": now_iso(),
+        **(extra or {}),
     }
     meta["checksum"] = dataset_checksum(meta["arrays"])
     atomic_write_json(path / META_JSON, meta)

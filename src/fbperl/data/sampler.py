@@ -26,8 +26,12 @@ class TransitionSampler:
     """
 
     def __init__(self, dataset: Dataset, batch_size: int = 512, seed: int = 0,
-                 device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None):
+                 device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None,
+                 discrete: bool = False):
+        """``discrete``: the stored actions are one-hot (or score) vectors of a discrete domain; batches then
+        hold their argmax as int64 (b,) indices, which is what discrete agents take."""
         self.dataset, self.batch_size = dataset, int(batch_size)
+        self.discrete = bool(discrete)
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
         self.columns = dict(COLUMNS)
@@ -38,6 +42,8 @@ class TransitionSampler:
         self._tensors: dict[str, torch.Tensor] = {}
         if self.resident:
             self._tensors = {field: self._to_device(name) for field, name in self.columns.items()}
+            if self.discrete:
+                self._tensors["action"] = self._tensors["action"].argmax(-1)
 
     def _column_bytes(self) -> int:
         n = len(self.dataset)
@@ -75,6 +81,8 @@ class TransitionSampler:
         for field, name in self.columns.items():
             # Unsorted fancy indexing: sorting the rows first was measured slower, cold and warm.
             tensor = torch.from_numpy(np.ascontiguousarray(self.dataset.gather(name, rows), dtype=np.float32))
+            if self.discrete and field == "action":
+                tensor = tensor.argmax(-1)
             if self.device.type == "cuda":
                 tensor = tensor.pin_memory()
             fields[field] = tensor.to(self.device, non_blocking=True)

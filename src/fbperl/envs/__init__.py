@@ -10,6 +10,7 @@ backend is chosen here, before that import (see render.py).
 from __future__ import annotations
 
 import importlib
+import sys
 from typing import TYPE_CHECKING
 
 from fbperl.envs.registry import DomainSpec, domain_spec, list_domains, list_tasks
@@ -26,7 +27,14 @@ _LAZY = {
     "make_env": "fbperl.envs.dmc",
     "task_rewards": "fbperl.envs.dmc",
     "VectorEnv": "fbperl.envs.vector",
+    # Gymnasium in both directions and rewards as code (issue 20)
+    "gymnasium_env": "fbperl.envs.as_gymnasium",
+    "register_gymnasium_envs": "fbperl.envs.as_gymnasium",
+    "register_reward": "fbperl.envs.reward_functions",
 }
+
+if "gymnasium" in sys.modules:  # Gymnasium 1.x convention: `import gymnasium, fbperl.envs` registers fbperl/* ids
+    importlib.import_module("fbperl.envs.as_gymnasium")
 
 
 def __getattr__(name: str):
@@ -35,5 +43,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'fbperl.envs' has no attribute {name!r}")
 
 
-__all__ = ["DmcEnv", "DomainSpec", "VectorEnv", "domain_spec", "list_domains", "list_tasks",
-           "make_env", "task_rewards"]
+__all__ = ["DmcEnv", "DomainSpec", "VectorEnv", "domain_spec", "gymnasium_env", "list_domains", "list_tasks",
+           "make_env", "register_gymnasium_envs", "register_reward", "task_rewards"]

@@ -194,8 +194,24 @@ class DmcEnv:
 
 
 def make_env(domain: str, task: str | None = None, seed: int = 0) -> DmcEnv:
-    """Build `domain`/`task` (task None -> the domain's default) seeded with `seed`."""
-    return DmcEnv(domain, task, seed)
+    """Build `domain`/`task` (task None -> the domain's default) seeded with `seed`.
+
+    A reward-function task (fbperl.envs.reward_functions) runs the domain's default task with the
+    function's reward; a domain with an ``env_factory`` (``gymnasium:ID``) is built by that factory.
+    """
+    from fbperl.envs.reward_functions import FunctionRewardEnv, reward_function
+
+    spec = domain_spec(domain)
+    task = resolve_task(domain, task)
+    function = reward_function(domain, task)
+    base_task = spec.default_task if function is not None else task
+    if spec.env_factory is not None:
+        from fbperl.envs.reward_functions import load_callable
+
+        env = load_callable(spec.env_factory, "environment factory")(domain, base_task, seed)
+    else:
+        env = DmcEnv(domain, base_task, seed)
+    return env if function is None else FunctionRewardEnv(env, task, function)
 
 
 def task_rewards(domain: str, task: str, physics, controls) -> np.ndarray:

@@ -30,6 +30,9 @@ class DomainSpec:
     goal_indices: tuple[int, ...] | None = None
     # config defaults for this domain: applied after the agent preset, before the user's YAML and key=value
     agent_defaults: tuple[tuple[str, object], ...] = ()
+    # "module:callable" building (domain, task, seed) -> env for domains outside dm_control (Gymnasium ones);
+    # None: the dm_control task builders below. Such envs are built in-process (never in VectorEnv workers).
+    env_factory: str | None = None
 
 
 # Default tasks are the ones ExoRL collected each domain's data on.
@@ -81,18 +84,29 @@ TaskBuilder = Callable[[Any], TaskBuild]  # numpy RandomState -> TaskBuild
 
 
 def list_domains() -> list[str]:
-    """Names of every registered domain."""
-    return DOMAINS.names()
+    """Names of fbperl's own domains (``gymnasium:ID`` domains exist on demand and are not listed)."""
+    return [name for name in DOMAINS.names() if DOMAINS.get(name).env_factory is None]
 
 
 def domain_spec(domain: str) -> DomainSpec:
-    """The DomainSpec of `domain`; UnknownNameError listing valid domains otherwise."""
+    """The DomainSpec of `domain`; UnknownNameError listing valid domains otherwise.
+
+    ``gymnasium:ID`` names register themselves on first look-up (fbperl.envs.gymnasium_domain).
+    """
+    if domain not in DOMAINS and isinstance(domain, str) and domain.startswith("gymnasium:"):
+        from fbperl.envs.gymnasium_domain import gymnasium_domain_spec
+
+        spec = gymnasium_domain_spec(domain)
+        if domain not in DOMAINS:
+            DOMAINS.register(domain, spec, help=f"Gymnasium environment {domain[len('gymnasium:'):]}")
     return DOMAINS.get(domain)
 
 
 def list_tasks(domain: str) -> list[str]:
-    """Task names of `domain`, in the spec's order."""
-    return list(domain_spec(domain).tasks)
+    """Task names of `domain`: the spec's, then its reward-function tasks (fbperl.envs.reward_functions)."""
+    from fbperl.envs.reward_functions import function_tasks
+
+    return list(domain_spec(domain).tasks) + function_tasks(domain)
 
 
 def resolve_task(domain: str, task: str | None) -> str:
@@ -101,7 +115,7 @@ def resolve_task(domain: str, task: str | None) -> str:
     if task is None:
         return spec.default_task
     task_names: Registry[str] = Registry(f"task of domain {domain!r}")
-    for name in spec.tasks:
+    for name in list_tasks(domain):
         task_names.register(name, name)
     return task_names.get(task)
 

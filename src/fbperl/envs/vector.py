@@ -112,6 +112,11 @@ class VectorEnv:
         if num_workers is None:
             num_workers = min(num_envs, os.cpu_count() or 1)
         self.num_workers = min(max(int(num_workers), 0), num_envs)
+        from fbperl.envs.reward_functions import reward_function
+
+        if spec.env_factory is not None or reward_function(domain, self.task) is not None:
+            self.num_workers = 0  # Gymnasium domains and reward functions are registered in this process only
+        self.discrete = spec.discrete
         seeds = [seed + i for i in range(num_envs)]
         self._closed = False
         self._local_envs = []
@@ -190,6 +195,9 @@ class VectorEnv:
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step env i with actions[i]; (obs (n, obs_dim) float32, rewards (n,) float64, dones (n,) bool)."""
+        actions = np.asarray(actions)
+        if self.discrete and actions.shape == (self.num_envs,):  # action indices (a discrete policy's argmax)
+            actions = np.eye(self.action_dim)[actions.astype(np.int64)]
         actions = np.asarray(actions, dtype=np.float64)  # exact for float32 input, like make_env
         if actions.shape != (self.num_envs, self.action_dim):
             raise FbperlError(f"VectorEnv.step: actions have shape {actions.shape}, "

@@ -18,6 +18,7 @@ from tqdm.auto import tqdm
 from fbperl.agents import make_agent
 from fbperl.config import Config
 from fbperl.data import Dataset, TransitionSampler
+from fbperl.envs import domain_spec
 from fbperl.errors import DivergenceError
 from fbperl.evaluate import evaluate, goal_starts, is_goal_task, summarise
 from fbperl.rundir import EVAL_COLUMNS, EVAL_CSV, METRICS_CSV, MODEL_DIR
@@ -50,11 +51,13 @@ class Trainer:
         configure_torch(t, self.device, cfg.net)
         self.dataset = dataset.subset(t.dataset_subset, seed=t.seed) if t.dataset_subset else dataset
         self.domain = dataset.domain
+        discrete = domain_spec(self.domain).discrete  # Discrete Gymnasium actions: one-hot data, index batches
         self.sampler = TransitionSampler(self.dataset, batch_size=cfg.agent.batch_size, seed=t.seed,
-                                         device=self.device, on_device=t.data_on_device and self.device.type == "cuda")
+                                         device=self.device, on_device=t.data_on_device and self.device.type == "cuda",
+                                         discrete=discrete)
         obs_stats = self.dataset.observation_statistics() if cfg.arch.obs_norm else None
-        self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, device=self.device, domain=self.domain,
-                                obs_stats=obs_stats)
+        self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, discrete=discrete, device=self.device,
+                                domain=self.domain, obs_stats=obs_stats)
         self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
         self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
         self.metrics_log = CsvLog(self.run_dir / METRICS_CSV)

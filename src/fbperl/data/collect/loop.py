@@ -11,6 +11,8 @@ from fbperl.data.collect.base import Explorer
 from fbperl.data.collect.offpolicy import state_from_bytes, state_to_bytes
 from fbperl.data.progress import progress_bar
 from fbperl.data.writer import DatasetWriter
+from fbperl.errors import Interrupted
+from fbperl.interrupts import stop_requests
 from fbperl.rundir import atomic_write_bytes
 
 STATE_FILE = "collector_state.pt"
@@ -30,6 +32,10 @@ class EpisodePlan:
         self.next_index += 1
         return self.next_index - 1, length
 
+    def give_back(self, transitions: int) -> None:
+        """An episode that ended early (its environment terminated) returns the steps it did not use."""
+        self.remaining += max(0, transitions)
+
 
 @dataclass
 class EpisodeRecord:
@@ -38,16 +44,21 @@ class EpisodeRecord:
     actions: list = field(default_factory=list)
     physics: list = field(default_factory=list)
     rewards: list = field(default_factory=list)
+    discounts: list = field(default_factory=list)
+    ended: bool = False  # the environment ended the episode (a terminal, or its own time limit)
 
-    def add(self, action: np.ndarray, next_obs: np.ndarray, physics: np.ndarray, reward: float) -> None:
+    def add(self, action: np.ndarray, next_obs: np.ndarray, physics: np.ndarray, reward: float,
+            done: bool = False, terminal: bool = False) -> None:
         self.actions.append(action)
         self.observations.append(next_obs)
         self.physics.append(physics)
         self.rewards.append(reward)
+        self.discounts.append(0.0 if terminal else 1.0)
+        self.ended = self.ended or bool(done)
 
     @property
     def full(self) -> bool:
-        return len(self.actions) >= self.length
+        return len(self.actions) >= self.length or self.ended
 
 
 def restore_explorer(explorer: Explorer, writer: DatasetWriter) -> None:
@@ -81,20 +92,29 @@ def run_collection(domain: str, task: str, seed: int, explorer: Explorer, writer
     bar = progress_bar(total=total, initial=writer.transitions, desc=f"collect {domain} {explorer.name}",
                        unit="step", progress=progress, smoothing=0.05)
     started, done_at_start = time.perf_counter(), writer.transitions
-    with bar:
+    with bar, stop_requests("the environment step in flight") as stop:
         while episodes:
+            if stop.requested:  # every finished episode is on disk with the explorer's state after it
+                raise Interrupted(stop.signum, _kept(writer))
             ids = list(episodes)
             obs = np.stack([episodes[i].observations[-1] for i in ids])
             actions = explorer.act(obs, ids)
             next_obs = np.empty_like(obs)
             for row, slot in enumerate(ids):
-                observation, reward, _done = envs[slot].step(actions[row])
+                observation, reward, done = envs[slot].step(actions[row])
                 next_obs[row] = observation
-                episodes[slot].add(actions[row], observation, envs[slot].physics_state(), reward)
+                # Gymnasium domains end episodes early; `terminated` (a true terminal) sets discount 0, and
+                # a discrete domain stores the one-hot of the action taken (`stored_action`)
+                stored = getattr(envs[slot], "stored_action", None)
+                episodes[slot].add(actions[row] if stored is None else stored(actions[row]), observation,
+                                   envs[slot].physics_state(), reward, done=done,
+                                   terminal=done and bool(getattr(envs[slot], "terminated", False)))
             explorer.observe(obs, actions, next_obs, ids)
             for slot in ids:
                 if episodes[slot].full:
-                    _finish_episode(episodes.pop(slot), task, explorer, writer)
+                    record = episodes.pop(slot)
+                    plan.give_back(record.length - len(record.actions))
+                    _finish_episode(record, task, explorer, writer)
                     bar.update(writer.transitions - bar.n)
                     rate = (writer.transitions - done_at_start) / max(time.perf_counter() - started, 1e-9)
                     bar.set_postfix(steps_per_s=f"{rate:.0f}", **explorer.stats())
@@ -102,6 +122,13 @@ def run_collection(domain: str, task: str, seed: int, explorer: Explorer, writer
     (writer.partial / STATE_FILE).unlink(missing_ok=True)
     for env in envs.values():
         env.close()
+
+
+def _kept(writer: DatasetWriter) -> str:
+    if writer.episodes == 0:  # the writer removes a partial folder without a complete episode
+        return "no episode was complete yet, so nothing was kept"
+    return (f"{writer.episodes} complete episodes ({writer.transitions} transitions) kept in {writer.partial}; "
+            "continue with the same `fbperl data collect` command and --resume")
 
 
 def _start_episode(slot: int, env, explorer: Explorer, plan: EpisodePlan, episodes: dict, sampler=None,
@@ -124,5 +151,6 @@ def _finish_episode(record: EpisodeRecord, task: str, explorer: Explorer, writer
         actions=np.stack(record.actions),
         physics=np.stack(record.physics),
         rewards={task: np.asarray(record.rewards, np.float32)},
+        discount=np.asarray(record.discounts, np.float32),
     )
     atomic_write_bytes(writer.partial / STATE_FILE, state_to_bytes(explorer.state_dict()))
