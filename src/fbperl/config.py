@@ -52,6 +52,9 @@ class AgentConfig:
     o_orthogonal_coef: float = 0.0  # >0: also regress O orthogonal to z on F (0 = SPEC/thesis L_O)
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
     b_reg_ridge: float = 0.0  # >0: ridge on (1/b) B^T B before its inverse (0 = SPEC; for z_dim > distinct states)
+    # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
+    # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
+    transition_steps: int = 1
     discrete_policy: Literal["argmax", "softmax"] = "argmax"  # discrete actions only
     softmax_temperature: float = 0.1
     # conservative FB (VC-FB / MC-FB, Jeen et al.); "none" for every FB-PERL agent
@@ -381,7 +384,8 @@ def validate(cfg: Config) -> None:
     a, n, t = cfg.agent, cfg.arch, cfg.train
     positive = {"z_dim": a.z_dim, "batch_size": a.batch_size, "steps": t.steps, "log_every": t.log_every,
                 "eval_every": t.eval_every, "checkpoint_every": t.checkpoint_every,
-                "z_inference_states": t.z_inference_states, "scheduler_period": a.scheduler_period}
+                "z_inference_states": t.z_inference_states, "scheduler_period": a.scheduler_period,
+                "transition_steps": a.transition_steps}
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"{key}={value} must be positive")

@@ -10,6 +10,7 @@ import torch
 from fbperl.batch import Batch
 from fbperl.data.dataset import Dataset
 from fbperl.data.format import reward_array_name
+from fbperl.errors import ConfigError
 
 RESIDENT_MAX_BYTES = 512 << 20  # smaller datasets are copied to the device even if on_device=False
 COPY_CHUNK_ROWS = 1 << 20
@@ -27,10 +28,19 @@ class TransitionSampler:
 
     def __init__(self, dataset: Dataset, batch_size: int = 512, seed: int = 0,
                  device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None,
-                 discrete: bool = False):
+                 discrete: bool = False, steps: int = 1):
         """``discrete``: the stored actions are one-hot (or score) vectors of a discrete domain; batches then
-        hold their argmax as int64 (b,) indices, which is what discrete agents take."""
+        hold their argmax as int64 (b,) indices, which is what discrete agents take.
+
+        ``steps`` = K > 1: each transition is (s_t, a, s_{t+K}) over K dataset steps of one episode during
+        which the stored action stayed a (data collected with ``hold >= K``), with no terminal before
+        its last step: an exact transition of the K-step "hold a" decision process.
+        """
         self.dataset, self.batch_size = dataset, int(batch_size)
+        self.steps = int(steps)
+        self.starts = held_action_starts(dataset, self.steps) if self.steps > 1 else None
+        if self.steps > 1 and task is not None:
+            raise ConfigError("transition_steps > 1 cannot be used with a reward column (it has no K-step reward)")
         self.discrete = bool(discrete)
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
@@ -59,23 +69,32 @@ class TransitionSampler:
         return out
 
     def sample_indices(self, n: int | None = None) -> np.ndarray:
-        """``n`` (default batch_size) row numbers drawn uniformly with replacement."""
-        return self.rng.integers(0, len(self.dataset), size=self.batch_size if n is None else n)
+        """``n`` (default batch_size) row numbers drawn uniformly with replacement (K-step starts when K > 1)."""
+        size = self.batch_size if n is None else n
+        if self.starts is not None:
+            return self.starts[self.rng.integers(0, len(self.starts), size=size)]
+        return self.rng.integers(0, len(self.dataset), size=size)
 
     def sample(self) -> Batch:
         """A Batch of float32 tensors on ``device``: obs, action, next_obs, discount (b,), reward (b,)."""
         return self.batch_at(self.sample_indices())
 
     def batch_at(self, rows: np.ndarray) -> Batch:
-        """The transitions at ``rows``, in that order."""
+        """The transitions at ``rows``, in that order (K-step ones from those rows when ``steps`` = K > 1)."""
+        first = self._gather(rows)
+        if self.steps == 1:
+            return Batch(**first)
+        last = self._gather(np.asarray(rows, dtype=np.int64) + self.steps - 1)
+        return Batch(obs=first["obs"], action=first["action"], next_obs=last["next_obs"], discount=last["discount"])
+
+    def _gather(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
         if self.resident and self.device.type == "cpu":
             # numpy's gather is single-threaded: torch's parallel index_select stalls on busy CPUs
             rows = np.asarray(rows, dtype=np.int64)
-            return Batch(**{field: torch.from_numpy(tensor.numpy().take(rows, axis=0))
-                            for field, tensor in self._tensors.items()})
+            return {field: torch.from_numpy(tensor.numpy().take(rows, axis=0)) for field, tensor in self._tensors.items()}
         if self.resident:
             index = torch.from_numpy(np.asarray(rows, dtype=np.int64)).to(self.device, non_blocking=True)
-            return Batch(**{field: tensor.index_select(0, index) for field, tensor in self._tensors.items()})
+            return {field: tensor.index_select(0, index) for field, tensor in self._tensors.items()}
         rows = np.asarray(rows, dtype=np.int64)
         fields = {}
         for field, name in self.columns.items():
@@ -86,7 +105,7 @@ class TransitionSampler:
             if self.device.type == "cuda":
                 tensor = tensor.pin_memory()
             fields[field] = tensor.to(self.device, non_blocking=True)
-        return Batch(**fields)
+        return fields
 
     def state_dict(self) -> dict[str, Any]:
         """The index RNG's state: restoring it replays the same batches from here on."""
@@ -94,3 +113,28 @@ class TransitionSampler:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.rng.bit_generator.state = state["rng"]
+
+
+def held_action_starts(dataset: Dataset, steps: int, chunk: int = 1 << 20) -> np.ndarray:
+    """Rows t whose next ``steps`` - 1 rows are in t's episode, repeat t's action exactly and are not
+    preceded by a terminal (discount 0): the starts of exact ``steps``-step held-action transitions."""
+    n = len(dataset)
+    if steps < 1:
+        raise ConfigError(f"transition_steps={steps} must be at least 1")
+    episode, action, discount = dataset.array("episode"), dataset.array("action"), dataset.array("discount")
+    starts = []
+    for lo in range(0, max(n - steps + 1, 0), chunk):
+        hi = min(lo + chunk, n - steps + 1)
+        window = slice(lo, hi + steps - 1)
+        ep, act, disc = np.asarray(episode[window]), np.asarray(action[window]), np.asarray(discount[window]).reshape(-1)
+        ok = np.ones(hi - lo, dtype=bool)
+        for k in range(1, steps):
+            ok &= ep[k:k + hi - lo] == ep[:hi - lo]
+            ok &= np.all(act[k:k + hi - lo] == act[:hi - lo], axis=-1)
+            ok &= disc[k - 1:k - 1 + hi - lo] != 0
+        starts.append(lo + np.flatnonzero(ok))
+    found = np.concatenate(starts) if starts else np.zeros(0, dtype=np.int64)
+    if len(found) == 0:
+        raise ConfigError(f"transition_steps={steps}: {dataset.path} has no {steps}-step stretch of one held action "
+                          f"(collect it with `fbperl data collect --algo random --set hold=H`, H >= {steps})")
+    return found.astype(np.int64)
