@@ -70,3 +70,23 @@ def require(package: str, extra: str, purpose: str):
         return importlib.import_module(package)
     except ImportError as exc:
         raise MissingExtraError(package, extra, purpose) from exc
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped a command early; the CLI exits with ``128 + signum`` (130, 143).
+
+    A ``KeyboardInterrupt``, so code that already cleans up after Ctrl-C does the same for SIGTERM.
+    ``checkpointed``: the work up to the stop was saved (a training checkpoint at that step). The
+    message says what was kept and how to continue; the CLI prints ``interrupted by SIGNAL: message``.
+    """
+
+    def __init__(self, signum: int, message: str = "", checkpointed: bool = False):
+        import signal
+
+        self.signum, self.checkpointed = int(signum), checkpointed
+        self.signal_name = signal.Signals(self.signum).name
+        super().__init__(message)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum

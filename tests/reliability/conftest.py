@@ -39,10 +39,23 @@ def cli_subprocess(*argv, timeout: float = 120, **kwargs) -> subprocess.Complete
                           timeout=timeout, env=env, **kwargs)
 
 
-def popen_fbperl(*argv) -> subprocess.Popen:
+def default_sigint() -> None:
+    """In the child before exec: SIGINT at its default, so Python turns it into KeyboardInterrupt.
+
+    A shell without job control (CI, ``cmd &``) starts background jobs with SIGINT ignored, and a
+    child inherits that; Python then never installs its SIGINT handler, and neither does fbperl.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def popen_fbperl(*argv, prelude: str | None = None) -> subprocess.Popen:
+    """``python -m fbperl ARGV`` (or ``python -c PRELUDE ARGV``) as a child whose SIGINT is not ignored."""
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, "-m", "fbperl", *map(str, argv)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=env)
+    command = ["-c", prelude] if prelude else ["-m", "fbperl"]
+    return subprocess.Popen([sys.executable, *command, *map(str, argv)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env, preexec_fn=default_sigint)
 
 
 def error_lines(err: str) -> list[str]:
@@ -62,6 +75,21 @@ def assert_one_line_error(rc: int, err: str, *fragments: str, code: int = 2) -> 
     for fragment in fragments:
         assert fragment in line, f"{fragment!r} not in {line!r}"
     return line
+
+
+def assert_interrupted(rc: int, err: str, signum: int, *fragments: str) -> str:
+    """Exit 128 + signum and exactly one error line ``fbperl: interrupted by SIG...: ...``; returns it."""
+    import signal
+
+    name = signal.Signals(signum).name
+    assert rc == 128 + signum, f"exit code {rc}, stderr:\n{err}"
+    lines = error_lines(err)
+    assert len(lines) == 1, f"expected one error line, got:\n{err}"
+    assert lines[0].startswith(f"fbperl: interrupted by {name}"), lines[0]
+    assert "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
+    return lines[0]
 
 
 def assert_nothing_written(out: Path) -> None:

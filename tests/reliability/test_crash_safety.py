@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -26,8 +27,10 @@ from fbperl.data.format import HEADER_BYTES, array_dtype
 from fbperl.errors import DatasetError
 from fbperl.train import checkpoint as ckpt
 from tests.reliability.conftest import (
+    assert_interrupted,
     assert_one_line_error,
     cli,
+    cli_subprocess,
     import_args,
     popen_fbperl,
     stray_temp_files,
@@ -129,7 +132,12 @@ def train_with_kills(tmp_path: Path, data: Path, settings: tuple, steps: int, po
 
     if json.loads((run / "run.json").read_text())["status"] != "finished":
         assert main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert_same_as_uninterrupted(run, reference, steps)
+    return kills
 
+
+def assert_same_as_uninterrupted(run: Path, reference: Path, steps: int) -> None:
+    """Finished, with parameters and logs bit-identical to the reference run, a loadable model, no temp files."""
     info = json.loads((run / "run.json").read_text())
     assert (info["status"], info["steps_done"]) == ("finished", steps)
     final = ckpt.checkpoint_name(steps)
@@ -147,7 +155,6 @@ def train_with_kills(tmp_path: Path, data: Path, settings: tuple, steps: int, po
     model, _, _ = load_run_model(run)
     assert all(torch.isfinite(p).all() for p in model.parameters())
     assert not stray_temp_files(run), stray_temp_files(run)
-    return kills
 
 
 def test_training_killed_three_times_resumes_to_the_uninterrupted_result(tmp_path, maze_data):
@@ -160,6 +167,181 @@ def test_training_with_evaluations_killed_at_six_points(tmp_path, maze_data):
     settings = ("steps=200", "checkpoint_every=20", "eval_every=100", "eval_episodes=1", "deterministic=true")
     points = kill_points(200, SEED + 10, n=6)
     assert train_with_kills(tmp_path, maze_data, settings, 200, points, agent="fbperl-light") >= 4
+
+
+# ----------------------------------------------------------------------------- polite stops: SIGTERM / SIGINT
+# No periodic checkpoint before the end, so a resume can only continue from the one the signal produced.
+SIGNAL_STEPS = 300
+SIGNAL_SETTINGS = (f"steps={SIGNAL_STEPS}", "checkpoint_every=100000", "keep_checkpoints=5", "deterministic=true")
+
+
+def signal_when(proc, ready, delay: float, signum: int, timeout: float = 300) -> tuple[bool, str]:
+    """Send ``signum`` ``delay`` s after ``ready()``; (False, "") if it exited first, else (True, stderr)."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if proc.poll() is not None:
+            return False, ""
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError("timed out waiting for the signal point")
+        time.sleep(0.005)
+    time.sleep(delay)
+    if proc.poll() is not None:
+        return False, ""
+    proc.send_signal(signum)
+    return True, communicate_or_kill(proc, 60)
+
+
+def communicate_or_kill(proc, timeout: float) -> str:
+    """stderr of ``proc`` once it exits; SIGKILL it (no stray process) if it takes longer than ``timeout``."""
+    try:
+        return proc.communicate(timeout=timeout)[1].decode()
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise
+
+
+def train_with_signals(tmp_path: Path, data: Path, settings: tuple, steps: int, points, agent: str = "fb") -> int:
+    """SIGTERM, SIGINT, SIGTERM, ... at ``points``: each finishes the update in flight, checkpoints that
+    step, marks run.json interrupted with the signal and exits 143 / 130; each resume starts from that
+    checkpoint, and the run ends bit-identical to one never interrupted. Returns how many signals landed."""
+    reference, run = tmp_path / "reference", tmp_path / "run"
+    assert main(train_args(data, reference, *settings, agent=agent)) == 0
+    stops, resumed_from = [], None
+    for i, (step, delay) in enumerate(points):
+        signum = (signal.SIGTERM, signal.SIGINT)[i % 2]
+        argv = ["train", "--resume", run, "--no-progress"] if i else train_args(data, run, *settings, agent=agent)
+        proc = popen_fbperl(*argv)
+        # a resumed process has started training once it logs past the step it resumed from
+        after = max(step, (resumed_from or 0) + 1)
+        landed, err = signal_when(proc, lambda after=after: last_logged_step(run) >= after, delay, signum)
+        if not landed:
+            assert proc.returncode == 0, proc.stderr.read().decode()
+            break
+        if resumed_from is not None:
+            assert f"resuming {run} from update {resumed_from} ({ckpt.checkpoint_name(resumed_from)})" in err
+        info = json.loads((run / "run.json").read_text())
+        stopped = info["steps_done"]
+        assert_interrupted(proc.returncode, err, signum, f"stopped after update {stopped}",
+                           f"{ckpt.checkpoint_name(stopped)} written", f"fbperl train --resume {run}")
+        assert (info["status"], info["signal"]) == ("interrupted", signal.Signals(signum).name)
+        assert step <= stopped < steps and stopped > (resumed_from or 0)
+        assert ckpt.latest_checkpoint(run).name == ckpt.checkpoint_name(stopped)
+        assert ckpt.load_checkpoint(ckpt.latest_checkpoint(run))["step"] == stopped
+        assert last_logged_step(run) <= stopped and not stray_temp_files(run)
+        stops.append(stopped)
+        resumed_from = stopped
+    if json.loads((run / "run.json").read_text())["status"] != "finished":
+        assert main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert_same_as_uninterrupted(run, reference, steps)
+    return len(stops)
+
+
+def test_training_stopped_by_sigterm_and_sigint_resumes_from_their_checkpoints_exactly(tmp_path, maze_data):
+    assert train_with_signals(tmp_path, maze_data, SIGNAL_SETTINGS, SIGNAL_STEPS,
+                              kill_points(SIGNAL_STEPS, SEED + 3)) >= 2
+
+
+@pytest.mark.slow
+def test_training_with_evaluations_stopped_by_signals_at_six_points(tmp_path, maze_data):
+    """fbperl-light with evaluations (eval.csv, best.pt): a signal during an evaluation lets it finish."""
+    settings = ("steps=200", "checkpoint_every=100000", "eval_every=50", "eval_episodes=1", "deterministic=true",
+                "keep_checkpoints=10")
+    assert train_with_signals(tmp_path, maze_data, settings, 200, kill_points(200, SEED + 12, n=6),
+                              agent="fbperl-light") >= 4
+
+
+# An evaluation that takes 30 s more than it needs (rollouts of a big domain), for the first process only.
+SLOW_EVALUATION = """
+import sys, time
+import fbperl.train.trainer as trainer
+real_evaluate = trainer.evaluate
+def evaluate(*args, **kwargs):
+    time.sleep(30)
+    return real_evaluate(*args, **kwargs)
+trainer.evaluate = evaluate
+from fbperl.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.slow
+def test_a_signal_during_an_evaluation_drops_it_and_the_resume_redoes_it(tmp_path):
+    """Rollouts can take minutes, longer than a scheduler's grace period: a signal stops them at once,
+    the step is checkpointed with its evaluation pending, and the resume evaluates it first.
+    (Slow: four real walker rollouts, ~20 s on an idle 2-core machine, minutes on a busy one.)"""
+    from fbperl.data.collect import collect
+
+    data = collect("walker", "random", 300, tmp_path / "walker", episode_length=100, n_envs=1, progress=False)
+    settings = ("steps=20", "eval_every=10", "eval_episodes=1", "checkpoint_every=100000", "deterministic=true")
+    reference, run = tmp_path / "reference", tmp_path / "run"
+    assert main(train_args(data, reference, *settings)) == 0  # one task (walker stand): one rollout per evaluation
+    proc = popen_fbperl(*train_args(data, run, *settings), prelude=SLOW_EVALUATION)
+    evaluating = lambda: last_logged_step(run) >= 10  # noqa: E731  (the log of step 10 comes before its evaluation)
+    landed, err = signal_when(proc, evaluating, 1.0, signal.SIGTERM)
+    assert landed, "the run finished before its first evaluation could be interrupted"
+    assert_interrupted(proc.returncode, err, signal.SIGTERM, "stopped after update 10")
+    assert not (run / "eval.csv").exists()  # no half-written evaluation
+    assert ckpt.load_checkpoint(ckpt.latest_checkpoint(run))["eval_pending"] is True
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert_same_as_uninterrupted(run, reference, 20)  # eval.csv included: step 10 was evaluated on resume
+
+
+# A disk that takes 30 s to fsync a checkpoint, once ROOT/slow exists: the second signal lands inside it.
+SLOW_CHECKPOINT_DISK = """
+import os, sys, time
+from pathlib import Path
+slow = Path(sys.argv.pop(1))
+real_fsync = os.fsync
+def fsync(fd):
+    if slow.exists() and ".step_" in os.readlink(f"/proc/self/fd/{fd}"):
+        time.sleep(30)
+    real_fsync(fd)
+os.fsync = fsync
+from fbperl.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_second_signal_during_the_checkpoint_stops_at_once_and_keeps_the_previous_one(tmp_path, maze_data):
+    run, slow = tmp_path / "run", tmp_path / "slow"
+    proc = popen_fbperl(slow, *train_args(maze_data, run, "steps=2000", "checkpoint_every=20", "keep_checkpoints=3",
+                                          "deterministic=true"), prelude=SLOW_CHECKPOINT_DISK)
+    folder, deadline = run / "checkpoints", time.monotonic() + 300
+    try:
+        while last_logged_step(run) < 45:
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.005)
+        slow.touch()
+        proc.send_signal(signal.SIGTERM)
+        while not list(folder.glob(".step_*.tmp")):  # the checkpoint of the first signal, being written
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.005)
+    finally:
+        if proc.poll() is None and not list(folder.glob(".step_*.tmp")):
+            proc.kill()
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    err = communicate_or_kill(proc, 25)
+    assert time.monotonic() - sent < 10  # at once, not after the 30 s write
+    info = json.loads((run / "run.json").read_text())
+    previous = info["steps_done"]
+    assert previous >= 40 and previous % 20 == 0
+    assert_interrupted(proc.returncode, err, signal.SIGTERM, "a second signal stopped it at once",
+                       f"continues from step {previous}")
+    assert (info["status"], info["signal"]) == ("interrupted", "SIGTERM") and "second signal" in info["failure"]
+    assert ckpt.latest_checkpoint(run).name == ckpt.checkpoint_name(previous)
+    for path in folder.glob("step_*.pt"):  # every checkpoint left loads; none is past the previous one
+        assert ckpt.load_checkpoint(path)["step"] == int(path.stem.split("_")[1]) <= previous
+    assert not stray_temp_files(run)
+    slow.unlink()
+    config = (run / "config.yaml").read_text()  # steps may change on resume: end soon after the previous one
+    (run / "config.yaml").write_text(config.replace("steps: 2000", f"steps: {previous + 30}", 1))
+    result = cli_subprocess("train", "--resume", run, "--no-progress")
+    assert result.returncode == 0, result.stderr
+    assert f"resuming {run} from update {previous} ({ckpt.checkpoint_name(previous)})" in result.stderr
+    assert json.loads((run / "run.json").read_text())["steps_done"] == previous + 30
 
 
 # ----------------------------------------------------------------------------- collection

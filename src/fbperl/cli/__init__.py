@@ -13,7 +13,8 @@ import os
 import sys
 
 from fbperl import __version__
-from fbperl.errors import FbperlError
+from fbperl.errors import FbperlError, Interrupted
+from fbperl.interrupts import interrupt_on_signals
 
 # Modules are imported lazily per command group so `fbperl --help` stays fast.
 COMMAND_MODULES = ["demo", "data", "train", "report", "sweep", "serve", "agents", "config"]
@@ -43,12 +44,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with interrupt_on_signals():  # SIGTERM like Ctrl-C; training and collection stop at a step boundary
+            return int(args.func(args) or 0)
     except FbperlError as exc:
         if args.verbose or os.environ.get("FBPERL_TRACEBACK"):
             raise
         print(f"fbperl: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"fbperl: interrupted by {exc.signal_name}" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print("fbperl: interrupted", file=sys.stderr)
         return 130

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+from logging import getLogger  # not `import logging`: the submodule fbperl.train.logging takes that name here
 from pathlib import Path
 
 from fbperl.config import Config, validate, validate_for_device
@@ -14,6 +15,7 @@ from fbperl.errors import CheckpointError, FbperlError
 from fbperl.train.trainer import Trainer, TrainResult
 
 __all__ = ["TrainResult", "Trainer", "resume", "train"]
+log = getLogger("fbperl.train")
 
 
 def _open_dataset(path, verify: bool = False):
@@ -81,6 +83,7 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     trainer = Trainer(cfg, dataset, out_dir, progress=progress, tensorboard=tensorboard,
                       wandb_project=wandb_project)
     if payload is not None:
+        log.info("resuming %s from update %d (%s)", out_dir, payload["step"], path.name)
         try:
             trainer.restore(payload)
         except (RuntimeError, KeyError, ValueError, TypeError) as exc:  # e.g. tensor shapes of another config

@@ -7,6 +7,7 @@ the device between log steps (one host sync every ``log_every`` updates).
 from __future__ import annotations
 
 import logging
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +20,9 @@ from fbperl.agents import make_agent
 from fbperl.config import Config
 from fbperl.data import Dataset, TransitionSampler
 from fbperl.envs import domain_spec
-from fbperl.errors import DivergenceError
+from fbperl.errors import DivergenceError, Interrupted
 from fbperl.evaluate import evaluate, goal_starts, is_goal_task, summarise
+from fbperl.interrupts import StopNow, stop_requests
 from fbperl.rundir import EVAL_COLUMNS, EVAL_CSV, METRICS_CSV, MODEL_DIR
 from fbperl.train import checkpoint as ckpt
 from fbperl.train.guard import DivergenceGuard
@@ -64,6 +66,9 @@ class Trainer:
         self.eval_log = CsvLog(self.run_dir / EVAL_CSV, EVAL_COLUMNS)
         self.sinks = ScalarSinks(self.run_dir, tensorboard, wandb_project, cfg.to_dict())
         self.step = 0
+        self._checkpointed_step: int | None = None  # the step of the newest checkpoint this process wrote
+        self._eval_pending = False  # a signal stopped this step's evaluation: it runs first on resume
+        self._started, self._start_step = time.time(), 0
         self.best_score = -np.inf
         self.blowups = 0
         self._acc: dict[str, torch.Tensor] = {}
@@ -75,7 +80,8 @@ class Trainer:
         return {"step": self.step, "agent": self.agent.state_dict(), "sampler": self.sampler.state_dict(),
                 "rng": ckpt.rng_state(), "guard": self.guard.state_dict(), "best_score": self.best_score,
                 "blowups": self.blowups, "acc": {k: v.cpu() for k, v in self._acc.items()},
-                "acc_count": self._acc_count, "last_scores": self.last_scores, "config": self.cfg.to_dict()}
+                "acc_count": self._acc_count, "last_scores": self.last_scores, "config": self.cfg.to_dict(),
+                "eval_pending": self._eval_pending}
 
     def restore(self, payload: dict) -> None:
         self.step = payload["step"]
@@ -87,35 +93,80 @@ class Trainer:
         self._acc = {k: v.to(self.device) for k, v in payload["acc"].items()}
         self._acc_count = payload["acc_count"]
         self.last_scores = payload.get("last_scores", {})
+        self._eval_pending = bool(payload.get("eval_pending", False))
         self.metrics_log.truncate_after(self.step)
-        self.eval_log.truncate_after(self.step)
+        self.eval_log.truncate_after(self.step - 1 if self._eval_pending else self.step)
 
     # -- loop --------------------------------------------------------------------------------
     def run(self) -> TrainResult:
         t = self.cfg.train
         bar = tqdm(total=t.steps, initial=self.step, disable=not self.progress, unit="upd",
                    desc=f"{self.cfg.agent_name} {self.domain}", dynamic_ncols=True, smoothing=0.05)
-        started, start_step = time.time(), self.step
-        try:
-            while self.step < t.steps:
-                metrics = self.agent.update(self.sampler.sample())
-                self.step += 1
-                self._accumulate(metrics)
-                bar.update(1)
-                if self.step % t.log_every == 0 or self.step == t.steps:
-                    self._log(bar)
-                if self.eval_tasks and (self.step % t.eval_every == 0 or self.step == t.steps):
-                    self._evaluate(bar)
-                if self.step % t.checkpoint_every == 0 or self.step == t.steps:
-                    ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), t.keep_checkpoints)
-                    update_run_json(self.run_dir, steps_done=self.step,
-                                    updates_per_s=round((self.step - start_step) / max(time.time() - started, 1e-9), 2))
-        finally:
-            bar.close()
-            self.sinks.close()
-        self.agent.model.save(self.run_dir / MODEL_DIR)
-        update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
+        self._started, self._start_step = time.time(), self.step
+        # SIGINT/SIGTERM: finish the update in flight (an evaluation is dropped and redone), checkpoint, stop
+        with stop_requests("the update in flight, with a checkpoint") as stop:
+            try:
+                if self._eval_pending:  # resumed from a stop during this step's evaluation
+                    self._after_update(bar, stop)
+                while self.step < t.steps:
+                    metrics = self.agent.update(self.sampler.sample())
+                    self.step += 1
+                    self._accumulate(metrics)
+                    bar.update(1)
+                    if self.step % t.log_every == 0 or self.step == t.steps:
+                        self._log(bar)
+                    self._after_update(bar, stop)
+            except Interrupted as exc:
+                if not exc.checkpointed:  # a second signal: the checkpoint in flight was abandoned
+                    self._aborted(exc)
+                raise
+            finally:
+                bar.close()
+                self.sinks.close()
+            self.agent.model.save(self.run_dir / MODEL_DIR)
+            update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
         return TrainResult(self.run_dir, "finished", self.step, self.last_scores, self.blowups)
+
+    def _after_update(self, bar, stop) -> None:
+        """The scheduled evaluation and checkpoint of this step, then a stop if a signal asked for one."""
+        t = self.cfg.train
+        if self.eval_tasks and (self.step % t.eval_every == 0 or self.step == t.steps):
+            self._eval_pending = True
+            try:
+                with stop.raising():  # rollouts can take minutes: a signal drops them, resume redoes them
+                    rollouts = self._rollouts(bar)
+            except StopNow as exc:
+                self._stop(exc.signum)  # checkpoints this step with its evaluation marked pending
+            self._eval_pending = False
+            self._record_evaluation(rollouts)
+        if self.step % t.checkpoint_every == 0 or self.step == t.steps:
+            self._checkpoint()
+        if stop.requested and self.step < t.steps:
+            self._stop(stop.signum)
+
+    def _checkpoint(self) -> None:
+        ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), self.cfg.train.keep_checkpoints)
+        rate = (self.step - self._start_step) / max(time.time() - self._started, 1e-9)
+        update_run_json(self.run_dir, steps_done=self.step, updates_per_s=round(rate, 2))
+        self._checkpointed_step = self.step
+
+    def _stop(self, signum: int) -> None:
+        """Checkpoint this exact step (unless the schedule just did), mark the run interrupted, raise."""
+        if self._checkpointed_step != self.step:
+            self._checkpoint()
+        name = signal.Signals(signum).name
+        update_run_json(self.run_dir, status="interrupted", signal=name, steps_done=self.step, failure=None)
+        raise Interrupted(signum, f"stopped after update {self.step}, checkpoint {ckpt.checkpoint_name(self.step)} "
+                                  f"written; continue with `fbperl train --resume {self.run_dir}`", checkpointed=True)
+
+    def _aborted(self, exc: Interrupted) -> None:
+        """After a second signal: run.json says so and names the step a resume starts from."""
+        latest = ckpt.latest_checkpoint(self.run_dir)
+        done = int(latest.stem.split("_")[1]) if latest is not None else 0
+        message = (f"a second signal stopped it at once at update {self.step}, without a checkpoint there; "
+                   f"`fbperl train --resume {self.run_dir}` continues from step {done}")
+        update_run_json(self.run_dir, status="interrupted", signal=exc.signal_name, steps_done=done, failure=message)
+        exc.args = (message,)
 
     def _accumulate(self, metrics: dict[str, torch.Tensor]) -> None:
         """Interval mean of every metric (max for ``*_max``), kept on the device: no host sync."""
@@ -157,13 +208,16 @@ class Trainer:
         update_run_json(self.run_dir, status="diverged", failure=message)
         raise DivergenceError(message)
 
-    def _evaluate(self, bar) -> None:
+    def _rollouts(self, bar) -> dict:
         t = self.cfg.train
         bar.set_postfix_str("evaluating", refresh=True)
-        rollouts = evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
-                            episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
-                            goals=evaluates_goals(self.domain), workers=t.eval_workers,
-                            goal_starts=goal_starts(t.eval_goal_starts))
+        return evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
+                        episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
+                        goals=evaluates_goals(self.domain), workers=t.eval_workers,
+                        goal_starts=goal_starts(t.eval_goal_starts))
+
+    def _record_evaluation(self, rollouts: dict) -> None:
+        """eval.csv rows, scalars and best.pt of this step's evaluation."""
         for task, ro in rollouts.items():
             for r in ro.results:
                 self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,

@@ -18,6 +18,7 @@ from typing import Any
 from fbperl.data.collect.base import Explorer, build_config
 from fbperl.data.collect.loop import EpisodePlan, run_collection
 from fbperl.data.writer import DatasetWriter
+from fbperl.errors import Interrupted
 from fbperl.registry import Registry
 
 log = logging.getLogger(__name__)
@@ -120,6 +121,8 @@ def _collect_into(domain: str, algo: str, transitions: int, out: str | Path, *, 
             seconds = time.perf_counter() - started
             rate = (transitions - already) / max(seconds, 1e-9)
             writer.extra_meta["collection"].update(seconds=round(seconds, 2), transitions_per_second=round(rate, 1))
+        except Interrupted:
+            raise  # its message says what was kept
         except KeyboardInterrupt:
             log.warning("interrupted: %d complete transitions kept in %s; rerun with --resume to continue",
                         writer.transitions, writer.partial)
