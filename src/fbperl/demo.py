@@ -1,8 +1,12 @@
-"""`fbperl demo`: the whole method on a laptop CPU in a few minutes.
+"""`fbperl demo`: the whole method on a laptop CPU in minutes.
 
-collect a point-mass-maze dataset with RND -> relabel the four reach tasks -> train FB-PERL-light
-(``net=demo``) -> zero-shot evaluation on the reach tasks and maze goals, against a uniform random
-policy -> a table, a learning curve and a picture of the trajectories.
+collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
+-> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu``:
+``net=demo``, normalised inputs, B on the maze's position, faster targets) ->
+zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
+random starts), against a uniform random policy and a map-aware controller -> a table, a learning
+curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
+every setting.
 """
 
 from __future__ import annotations
@@ -19,25 +23,25 @@ from fbperl.rundir import EVAL_CSV, MODEL_DIR
 
 log = logging.getLogger("fbperl.demo")
 DOMAIN = "point_mass_maze"
+RECIPE = "maze-cpu"  # src/fbperl/configs/maze-cpu.yaml
 
 
 @dataclass
 class DemoSettings:
-    """Sized so the whole demo takes well under 10 minutes on 2 CPU cores."""
+    """Sized so the whole demo takes about 10-15 minutes on a 2-core laptop CPU."""
 
-    transitions: int = 50_000
-    # Uniform random actions from rest at uniform positions in all four rooms, 200-step episodes.
-    # Measured on this maze at 50k transitions: RND from the task's top-left start leaves 97% of its
-    # states in that room (three targets never seen); RND from anywhere covers the rooms but its
-    # near-deterministic actions teach F little about what an action does; on random actions from
-    # anywhere, `fb` (15k updates) held the top-left target (return 934; the map-aware controller: 945).
+    transitions: int = 100_000
+    # Uniform random actions from rest at uniform free positions in all four rooms, each draw held for
+    # 25 steps, 1000-step episodes: i.i.d. actions move the mass 0.02 m per 200 steps (local jitter),
+    # held ones 0.15 m per episode with 36% of episodes changing room (docs/results/maze_recipe.md).
     collector: str = "random"
+    collector_options: dict = field(default_factory=lambda: {"hold": 25})
     start: str = "anywhere"
-    episode_length: int = 200
-    agent: str = "fbperl-light"
-    steps: int = 6_000
-    batch_size: int = 256
-    eval_every: int = 3_000
+    episode_length: int = 1000
+    agent: str = "fb"
+    recipe: str | None = RECIPE
+    steps: int = 10_000
+    eval_every: int = 5_000
     eval_episodes: int = 10
     trajectories_per_task: int = 3
     z_states: int = 10_000
@@ -45,15 +49,18 @@ class DemoSettings:
     extra_overrides: list[str] = field(default_factory=list)
 
     def overrides(self) -> list[str]:
-        return ["net=demo", f"seed={self.seed}", f"steps={self.steps}", f"batch_size={self.batch_size}",
-                f"eval_every={self.eval_every}", f"eval_episodes={self.eval_episodes}",
-                f"checkpoint_every={self.eval_every}", f"log_every={min(100, self.eval_every)}",
-                f"z_inference_states={self.z_states}",
-                f"scheduler_period={self.steps}", *self.extra_overrides]
+        return [f"seed={self.seed}", f"steps={self.steps}", f"eval_every={self.eval_every}",
+                f"eval_episodes={self.eval_episodes}", f"checkpoint_every={self.eval_every}",
+                f"log_every={min(100, self.eval_every)}", f"z_inference_states={self.z_states}",
+                f"scheduler_period={self.steps}", "device=cpu", *self.extra_overrides]
+
+    def dataset_name(self) -> str:
+        options = "".join(f"-{k}{v}" for k, v in sorted(self.collector_options.items()))
+        return f"maze-{self.collector}{options}-{self.start}-{self.transitions}"
 
 
-QUICK = DemoSettings(transitions=2_000, episode_length=100, steps=60, batch_size=64, eval_every=60, eval_episodes=2,
-                     trajectories_per_task=1, z_states=500)
+QUICK = DemoSettings(transitions=2_000, episode_length=100, steps=60, eval_every=60, eval_episodes=2,
+                     trajectories_per_task=1, z_states=500, extra_overrides=["batch_size=64"])
 
 
 class RandomPolicy:
@@ -91,9 +98,8 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    data_path = _ensure_dataset(out_dir / "data" / f"maze-{settings.collector}-{settings.start}-{settings.transitions}",
-                                settings, progress)
-    cfg = resolve_config(settings.agent, overrides=settings.overrides(), domain=DOMAIN)
+    data_path = _ensure_dataset(out_dir / "data" / settings.dataset_name(), settings, progress)
+    cfg = resolve_config(settings.agent, settings.recipe, settings.overrides(), domain=DOMAIN)
     run_dir = out_dir / "run"
     result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
     dataset = Dataset.open(data_path)
@@ -123,7 +129,7 @@ def _ensure_dataset(path: Path, settings: DemoSettings, progress: bool) -> Path:
     if not (path / "meta.json").is_file():
         collect(DOMAIN, settings.collector, settings.transitions, path, seed=settings.seed, overwrite=True,
                 progress=progress, command="fbperl demo", start=settings.start,
-                episode_length=settings.episode_length)
+                episode_length=settings.episode_length, options=dict(settings.collector_options))
     relabel(path, list_tasks(DOMAIN), progress=progress)
     return path
 
