@@ -419,6 +419,32 @@ def test_collection_killed_three_times_resumes_to_a_valid_dataset(capsys, tmp_pa
                               kill_points(COLLECT_N // COLLECT_EPISODE, SEED + 1)) >= 2
 
 
+def test_collection_stopped_by_sigterm_then_sigint_keeps_every_finished_episode_and_resumes(capsys, tmp_path):
+    out, partial = tmp_path / "maze", tmp_path / "maze.partial"
+    argv = ["data", "collect", "--domain", "point_mass_maze", "--algo", "random", "--envs", "2", "--transitions",
+            str(COLLECT_N), "--episode-length", str(COLLECT_EPISODE), "--out", str(out), "--quiet"]
+    stops = []
+    for i, signum in enumerate((signal.SIGTERM, signal.SIGINT)):
+        proc = popen_fbperl(*argv, *(["--resume"] if i else []))
+        after = max(progress_episodes(partial) + 5, 10 + 40 * i)
+        landed, err = signal_when(proc, lambda after=after: progress_episodes(partial) >= after, 0.0, signum)
+        if not landed:
+            assert proc.returncode == 0
+            break
+        kept = progress_episodes(partial)
+        assert_interrupted(proc.returncode, err, signum, f"{kept} complete episodes ({kept * COLLECT_EPISODE} "
+                           f"transitions) kept in {partial}", "--resume")
+        assert kept >= after and stops[-1:] < [kept]
+        check_partial_dataset(out)
+        stops.append(kept)
+    assert stops, "the collection finished before any signal landed"
+    if not out.exists():
+        rc, err = cli(capsys, *argv, "--resume")
+        assert rc == 0, err
+    dataset = Dataset.open(out, verify=True)
+    assert len(dataset) == COLLECT_N and not partial.exists()
+
+
 @pytest.mark.slow
 def test_rnd_collection_killed_at_six_points(capsys, tmp_path):
     """RND keeps networks, optimisers and a replay beside the episodes: resumes restore them."""
