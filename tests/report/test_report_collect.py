@@ -148,3 +148,17 @@ def test_a_labelled_run_is_its_own_group_named_agent_colon_label(make_run, tmp_p
         (run / "run.json").write_text(json.dumps({**info, "label": "norm-goal"}))
     groups, _ = group_runs(load_runs([tmp_path / "runs"]))
     assert sorted((g.key.agent, len(g.runs)) for g in groups) == [("fb", 1), ("fb:norm-goal", 2)]
+
+
+def test_held_random_action_data_is_its_own_dataset_group(make_run, tmp_path):
+    import json
+
+    for name, hold in (("iid", 1), ("held", 25)):
+        data = tmp_path / f"data-{name}"
+        data.mkdir()
+        (data / "meta.json").write_text(json.dumps({"collector": "random", "collection": {"config": {"hold": hold}}}))
+        run = make_run(name, agent="fb", domain="point_mass_maze")
+        info = json.loads((run / "run.json").read_text())
+        (run / "run.json").write_text(json.dumps({**info, "dataset": f"maze-{name}", "dataset_path": str(data)}))
+    groups, _ = group_runs(load_runs([tmp_path / "runs"]))
+    assert sorted(g.key.dataset for g in groups) == ["random", "random-hold25"]

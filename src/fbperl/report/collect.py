@@ -234,8 +234,12 @@ def _dataset_collector(info: dict[str, Any]) -> str | None:
     meta = Path(str(info.get("dataset_path") or "")) / "meta.json"
     if info.get("dataset_path") and meta.is_file():
         try:
-            candidates.append(json.loads(meta.read_text()).get("collector"))
-        except (OSError, ValueError, AttributeError):
+            data = json.loads(meta.read_text())
+            hold = int(((data.get("collection") or {}).get("config") or {}).get("hold", 1))
+            if data.get("collector") == "random" and hold > 1:
+                return f"random-hold{hold}"  # held random actions are other data than i.i.d. ones
+            candidates.append(data.get("collector"))
+        except (OSError, ValueError, AttributeError, TypeError):
             pass  # the dataset may live elsewhere; the name is still a hint
     candidates += [info.get("dataset"), info.get("dataset_path")]
     for candidate in candidates:
