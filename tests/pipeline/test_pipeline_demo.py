@@ -1,10 +1,13 @@
-"""`fbperl demo --quick`: the whole main job on a reduced budget, and its table's anchors."""
+"""`fbperl demo --quick`: the whole main job on a reduced budget, and its table's anchors; (slow) the
+maze CPU recipe behind the demo learns the start room's target."""
 
 from __future__ import annotations
 
 import re
 
 import numpy as np
+import pandas as pd
+import pytest
 
 from fbperl.cli import main
 from fbperl.data import Dataset
@@ -34,3 +37,27 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     stamp = (data_dir / "meta.json").stat().st_mtime_ns
     assert main(["demo", "--quick", "--out", str(out), "--no-progress", "--steps", "30"]) == 0
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
+
+
+@pytest.mark.slow
+def test_the_maze_cpu_recipe_learns_the_start_room_target(tmp_path):
+    """The recipe behind `fbperl demo` (docs/results/maze_recipe.md), on its own data, for 6000 updates:
+    `reach_top_left` far above a random policy (0-20) and the final distance well inside the start room.
+    Measured: 3 demo seeds at 10k updates gave 944 / 226 / (see the results page); seed 0 at 5k: 530."""
+    from fbperl.config import resolve_config
+    from fbperl.data.collect import collect
+    from fbperl.data.relabel import relabel
+    from fbperl.train import train
+
+    data = collect("point_mass_maze", "random", 100_000, tmp_path / "maze", seed=0, episode_length=1000,
+                   options={"hold": 25}, start="anywhere", progress=False)
+    relabel(data, ["reach_top_left"], workers=1, progress=False)
+    cfg = resolve_config("fb", "maze-cpu", ["steps=6000", "eval_every=6000", "eval_episodes=6", "checkpoint_every=6000",
+                                            "eval_goal_starts=default", "seed=0", "device=cpu"],
+                         domain="point_mass_maze")
+    assert (cfg.agent.discount, cfg.agent.z_dim, cfg.arch.obs_norm, cfg.arch.b_input) == (0.99, 100, True, "goal")
+    result = train(cfg, data, tmp_path / "run", progress=False)
+    frame = pd.read_csv(tmp_path / "run" / "eval.csv")
+    reach = frame[frame["task"] == "reach_top_left"]
+    assert result.final_scores["reach_top_left"] > 150, result.final_scores
+    assert reach["distance"].mean() < 0.06
