@@ -64,6 +64,12 @@ class AgentConfig:
     conservative_alpha_init: float = 1.0
     conservative_alpha_lr: float = 1e-3
     conservative_alpha_fixed: bool = False  # True: alpha stays at its initial value
+    # PSM (proto successor measures; fbperl.agents.psm cites the released code for each)
+    psm_code_bits: int = 16  # bits of the proto-policy codes: 2^bits fixed pseudo-random policies
+    psm_basis_steps: int = 0  # 0: every stage every update; N: the basis alone for N updates, then phi frozen
+    psm_proto_actions: Literal["uniform", "release"] = "uniform"  # proto actions in [-1, 1), or the release's [-2, 0)
+    psm_target_pessimism: float = 0.0  # kappa of the measure targets: mean over heads - kappa x their spread
+    psm_actor_pessimism: float = 0.5  # kappa of the actor's Q (0.5 with two heads = their min)
 
 
 @dataclass

@@ -52,6 +52,10 @@ def _load_saved(directory: Path, cfg, device: str):
         from fbperl.agents.hilp import HILPModel
 
         return HILPModel.load(directory, device=device)
+    if AGENTS.get(cfg.agent_name).agent_class == "psm":
+        from fbperl.agents.psm import PSMModel
+
+        return PSMModel.load(directory, device=device)
     from fbperl.model import FBModel
 
     return FBModel.load(directory, device=device)

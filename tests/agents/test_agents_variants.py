@@ -13,6 +13,7 @@ import torch
 from fbperl.agents import agent_names, config_for, make_agent
 from fbperl.agents.fb import FBAgent
 from fbperl.agents.hilp import HILPAgent, HILPModel
+from fbperl.agents.psm import PSMAgent, PSMModel
 from fbperl.batch import Batch
 from fbperl.cli import main
 from fbperl.config import resolve_config, set_key
@@ -20,7 +21,9 @@ from fbperl.errors import CheckpointError, ConfigError
 from fbperl.model import FBModel
 
 SPEC_AGENTS = ["fb", "vcfb", "mcfb", "hilp", "fbperl-light", "fbperl-reg", "fb+ftransformer", "fb+btransformer",
-               "fb+singleq", "fb+singleq+conservative", "fbperl+cql", "fbperl+iql", "fbperl+sql", "fbperl+eql"]
+               "fb+singleq", "fb+singleq+conservative", "fbperl+cql", "fbperl+iql", "fbperl+sql", "fbperl+eql",
+               "psm"]  # PSM: issue 22 (thesis Table 6.3's baseline)
+AGENT_CLASS = {"hilp": (HILPAgent, HILPModel), "psm": (PSMAgent, PSMModel)}  # every other: (FBAgent, FBModel)
 TINY = {"batch_size": 16, "preprocessor_hidden_dim": 32, "preprocessor_feature_dim": 16, "f_hidden_dim": 32,
         "b_hidden_dim": 32, "actor_hidden_dim": 32, "o_hidden_dim": 32, "f_heads": 2, "b_heads": 2, "z_dim": 8}
 
@@ -70,7 +73,7 @@ def test_presets_map_onto_fb_as_documented():
 def test_update_runs_on_a_continuous_batch_with_finite_metrics(name):
     torch.set_num_threads(1)  # the CPU is shared; more threads only contend
     agent = _tiny_agent(name)
-    assert isinstance(agent, HILPAgent if name == "hilp" else FBAgent)
+    assert isinstance(agent, AGENT_CLASS.get(name, (FBAgent, FBModel))[0])
     for step in range(2):
         metrics = agent.update(_batch(step))
     assert agent.step == 2 and metrics
@@ -87,7 +90,7 @@ def test_model_save_load_round_trip_gives_identical_actions(name, tmp_path):
     agent = _tiny_agent(name)
     agent.update(_batch())
     agent.model.save(tmp_path / "model")
-    loader = HILPModel if name == "hilp" else FBModel
+    loader = AGENT_CLASS.get(name, (FBAgent, FBModel))[1]
     loaded = loader.load(tmp_path / "model")
     obs = np.random.default_rng(0).standard_normal((10, 24)).astype(np.float32)
     z = torch.randn(10, 8).numpy()

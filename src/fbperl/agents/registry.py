@@ -12,7 +12,7 @@ from fbperl.registry import Registry
 @dataclass(frozen=True)
 class AgentEntry:
     make_config: Callable[[], Config]
-    agent_class: str  # "fb" or "hilp": resolved lazily so importing the registry stays cheap
+    agent_class: str  # "fb", "hilp" or "psm": resolved lazily so importing the registry stays cheap
     source: str
 
 
@@ -76,6 +76,11 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
     """
     _load_extra_agents()
     kind = AGENTS.get(cfg.agent_name).agent_class
+    if kind == "psm":
+        from fbperl.agents.psm import PSMAgent
+
+        return PSMAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device, domain=domain,
+                        obs_stats=obs_stats)
     if kind == "hilp":
         from fbperl.agents.hilp import HILPAgent
         from fbperl.errors import ConfigError

@@ -1,7 +1,7 @@
 """Baselines, ablations and regularisation variants (issue 7), registered as agent presets.
 
 Each preset starts from the ``fb`` (original FB, Table 5.2 "Reference") or ``fbperl-light``
-("Ours") preset and flips the switches that define it; only HILP has its own agent class.
+("Ours") preset and flips the switches that define it; only HILP and PSM have their own agent class.
 The table in docs/agents.md explains every mapping onto FB.
 """
 
@@ -18,6 +18,8 @@ _B_TRANSFORMER = ("b_hidden_dim", "b_layers", "b_heads", "b_dropout")
 
 JEEN = "Jeen et al. 2024, 'Zero-shot RL from low-quality data' (enjeeneer/zero-shot-rl)"
 XU = "Xu et al. 2023, 'Offline RL with no OOD actions: in-sample learning via implicit value regularization'"
+PSM = ("Agarwal, Sikchi, Stone et al. 2024, 'Proto successor measure' (released code agarwalsiddhant10/PSM; "
+       "port amsks/factored-fb-internal agents/psm)")
 
 
 def _conservative(base: Config, kind: str) -> Config:
@@ -74,6 +76,15 @@ def _hilp() -> Config:
     return cfg
 
 
+def _psm() -> Config:
+    """PSM's hyper-parameters (its released code's defaults); sources in the docstring of fbperl.agents.psm."""
+    cfg = Config(agent_name="psm", arch=_reference_fb_arch())  # phi 256 x 2 hidden, psi = the original F
+    a = cfg.agent
+    a.q_heads, a.optimizer, a.lr_scheduler, a.weight_init = 2, "adam", "none", True
+    a.z_dim, a.batch_size, a.lr, a.lr_actor, a.polyak = 128, 1024, 1e-4, 1e-4, 0.01
+    return cfg
+
+
 def _register_all() -> None:
     register_agent("vcfb", _vcfb, "VC-FB: original FB + CQL penalty on Q = F^T z (12 actions, Lagrange gap 50)",
                    f"{JEEN}; thesis 4.1.3")
@@ -82,6 +93,8 @@ def _register_all() -> None:
     register_agent("hilp", _hilp, "HILP: Hilbert representation phi + latent TD3 policy on (phi(s')-phi(s))^T z",
                    "Park, Kreiman & Levine 2024, 'Foundation policies with Hilbert representations' "
                    "(seohongpark/HILP)", agent_class="hilp")
+    register_agent("psm", _psm, "PSM: phi from 2^16 fixed proto policies' measures, then a task head psi(s,a,z)^T phi "
+                   "and a TD3 actor", PSM, agent_class="psm")
     register_agent("fb+ftransformer", _fb_ftransformer, "ablation: original FB with the transformer F of FB-PERL",
                    "thesis 6.4 'Original FB + F'")
     register_agent("fb+btransformer", _fb_btransformer, "ablation: original FB with the transformer B of FB-PERL",
