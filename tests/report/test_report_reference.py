@@ -12,7 +12,7 @@ from fbperl.report.reference import (
     validate_table_ids,
 )
 
-OUR_AGENTS = {"fb", "vcfb", "mcfb", "hilp", "fbperl-light", "fbperl-reg"}
+OUR_AGENTS = {"fb", "vcfb", "mcfb", "hilp", "psm", "fbperl-light", "fbperl-reg"}
 
 
 def test_every_table_is_transcribed():
@@ -34,7 +34,7 @@ def test_entries_are_well_formed():
         assert e.domain in {"walker", "quadruped", "point_mass_maze", "all"}
         assert (e.task == "average") == (e.level != "task")
         assert 0.0 <= e.mean <= 1000.0
-        assert e.agent in OUR_AGENTS or (e.agent is None and e.agent_thesis == "PSM")
+        assert e.agent in OUR_AGENTS
         assert e.best_of_training and e.table in e.source and "best of training" in e.source
         if e.ci_low is not None:
             assert e.ci_low <= e.mean <= e.ci_high
@@ -72,6 +72,17 @@ def test_documented_inconsistencies_are_marked_in_thesis_cells():
     maze = lookup.cell("6.3", "rnd", "10M", "point_mass_maze", "average", "fbperl-light")
     assert maze.inconsistent and maze.text().endswith("(!)")
     assert not lookup.cell("6.3", "rnd", "10M", "point_mass_maze", "reach_top_left", "fbperl-light").inconsistent
+
+
+def test_psm_numbers_of_table_6_3_are_those_of_the_psm_agent():
+    lookup = ThesisLookup()
+    cells = {(e.domain, e.task): e.text() for e in thesis_entries() if e.agent == "psm"}
+    assert len(cells) == 13 and {e.table for e in thesis_entries() if e.agent == "psm"} == {"6.3"}
+    assert lookup.cell("6.3", "rnd", "10M", "walker", "flip", "psm").text() == "640.7 ± 31.9"
+    assert lookup.cell("6.3", "rnd", "10M", "quadruped", "jump", "psm").text() == "596.4 ± 94.2"
+    assert lookup.cell("6.3", "rnd", "10M", "point_mass_maze", "reach_bottom_right", "psm").text() == "43.3 ± 38.4"
+    assert lookup.cell("6.3", "rnd", "10M", "point_mass_maze", "average", "psm").mean == 514.1
+    assert thesis_document()["agent_map"]["10M"]["PSM"] == "psm"
 
 
 def test_document_carries_notes_and_agent_map():

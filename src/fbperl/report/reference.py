@@ -31,13 +31,13 @@ TASK_ORDER = {
     "quadruped": ["stand", "walk", "run", "roll", "roll_fast", "jump", "escape"],
     "point_mass_maze": ["reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right"],
 }
-AGENT_ORDER = ["fb", "vcfb", "mcfb", "hilp", "fbperl-light", "fbperl-reg"]
+AGENT_ORDER = ["fb", "vcfb", "mcfb", "hilp", "psm", "fbperl-light", "fbperl-reg"]
 DATASET_ORDER = ["rnd", "diayn", "random"]
 
 
 @dataclass(frozen=True)
 class ThesisEntry:
-    """One published cell. ``agent`` is our agent name (None when fbperl has no such agent, e.g. PSM)."""
+    """One published cell. ``agent`` is our agent name (None when fbperl has no such agent)."""
 
     table: str
     dataset: str  # rnd | diayn | random | all
