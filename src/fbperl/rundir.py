@@ -11,8 +11,9 @@ RUN/
   tb/               TensorBoard events (optional)
 
 run.json keys: agent, domain, dataset (name), dataset_path, dataset_checksum, dataset_transitions,
-net (size preset), seed, steps_total, steps_done, status (running | finished | failed | diverged),
-failure (message or null), started, updated.
+dataset_verified (false once a start or resume skipped the checksum check with --no-verify), net (size
+preset), seed, steps_total, steps_done, status (running | interrupted | finished | failed | diverged),
+signal (SIGTERM / SIGINT that interrupted it, else null), failure (message or null), started, updated.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goal from rest at a uniform 
 def is_goal_task(name: str) -> bool:
     """True for a goal-reaching evaluation entry (``goal:NAME`` or ``goal_anywhere:NAME``), not a reward task."""
     return name.startswith((GOAL_PREFIX, GOAL_ANYWHERE_PREFIX))
-STATUSES = ("running", "finished", "failed", "diverged")
+STATUSES = ("running", "interrupted", "finished", "failed", "diverged")
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -61,6 +61,51 @@ def test_real_run_killed_after_checkpoint_resumes_locally(tmp_path, maze_data):
     assert steps == sorted(set(steps)) and steps[-1] == 40  # no step logged twice after the resume
 
 
+def test_sweep_stopped_by_sigterm_marks_its_run_interrupted_and_a_rerun_resumes_it(tmp_path, maze_data, capsys):
+    """`fbperl sweep --local` trains in the driver's process: SIGTERM checkpoints the run at that step,
+    sweep.json and `sweep status` say interrupted, the driver exits 143, and the next run resumes it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.reliability.conftest import assert_interrupted, default_sigint
+
+    root, name = tmp_path / "root", "fb/point_mass_maze/random/full/seed0"
+    overrides = {**yaml.safe_load((REPO / "sweeps/smoke.yaml").read_text())["overrides"],
+                 "steps": 400, "log_every": 10, "checkpoint_every": 100000, "eval_episodes": 0}
+    path = smoke_with(root, agents=["fb"], seeds=[0], overrides=overrides)
+    run, sweep_dir = root / "sweep" / name, root / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "fbperl", "sweep", str(path), "--local", "--dataset",
+                             f"random={maze_data}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env=dict(os.environ, OMP_NUM_THREADS="1"), preexec_fn=default_sigint)
+    deadline = time.monotonic() + 300
+    try:
+        while len((run / "metrics.csv").read_text().splitlines() if (run / "metrics.csv").exists() else []) < 3:
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGTERM)
+        err = proc.communicate(timeout=120)[1].decode()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert_interrupted(proc.returncode, err, signal.SIGTERM, "run the same command again to resume them")
+    info = json.loads((run / "run.json").read_text())
+    stopped = info["steps_done"]
+    assert (info["status"], info["signal"]) == ("interrupted", "SIGTERM") and 20 <= stopped < 400
+    assert json.loads((sweep_dir / SWEEP_JSON).read_text())["runs"][name]["state"] == "interrupted"
+    capsys.readouterr()
+    assert main(["sweep", "status", str(sweep_dir)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith(name))
+    assert "interrupted" in row and f"SIGTERM at step {stopped}; resumes from its step-{stopped} checkpoint" in row
+
+    outcome = run_sweep(path, SweepOptions(local=True, dataset_paths={"random": str(maze_data)},
+                                           train_fn=fakes.real_train, resume_fn=fakes.real_resume, echo=print))
+    assert outcome.states == {name: "finished"}
+    assert fakes.calls(root) == [f"resume {name} from={stopped}"]
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs the ray extra")
 def test_smoke_sweep_on_ray_with_a_worker_crash(tmp_path):

@@ -49,7 +49,7 @@ def test_rerun_skips_finished_and_resumes_interrupted(root):
     (root / "calls.log").unlink()
     manifest, rows = sweep_status(root / "sweep")
     assert [r.state for r in rows].count("pending") == 1
-    assert "interrupted at step 5; resumes from its step-10 checkpoint" in format_status(manifest, rows)
+    assert "stopped at step 5 without a clean exit; resumes from its step-10 checkpoint" in format_status(manifest, rows)
     outcome = run_sweep(path, options())
     assert fakes.calls(root) == ["resume fb/point_mass_maze/random/full/seed1 from=5"]
     assert outcome.actions["fb/point_mass_maze/random/full/seed0"] == "skip (finished)"
@@ -78,7 +78,7 @@ def test_failures_diverged_and_status_table(root, capsys, fake_training):
     assert main(["sweep", "status", str(root / "sweep")]) == 0
     table = capsys.readouterr().out
     assert "dataset is corrupt (injected)" in table and "fb_loss is nan at step 5" in table
-    assert "4 runs: 2 done, 0 running, 1 failed, 1 diverged, 0 pending; no driver running" in table
+    assert "4 runs: 2 done, 0 running, 0 interrupted, 1 failed, 1 diverged, 0 pending; no driver running" in table
     # rerunning retries the failed run (now fixed) and leaves the diverged one alone
     (root / "plan.json").write_text("{}")
     (root / "calls.log").unlink()

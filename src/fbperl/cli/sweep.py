@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fbperl.errors import ConfigError
+from fbperl.errors import ConfigError, Interrupted
 
 DESCRIPTION = (
     "Run a grid of trainings (agents x domains x datasets x sizes x seeds) described by a YAML sweep file, "
@@ -85,7 +85,12 @@ def run(args: argparse.Namespace) -> int:
         overrides=list(args.overrides), dry_run=bool(args.dry_run), progress=args.local and sys.stderr.isatty(),
         echo=lambda line: print(line, flush=True),
     )
-    outcome = run_sweep(args.target, options)
+    try:
+        outcome = run_sweep(args.target, options)
+    except Interrupted as exc:
+        raise Interrupted(exc.signum, "the sweep stopped; the runs it was training are checkpointed and marked "
+                                      "interrupted (fbperl sweep status DIR); run the same command again to "
+                                      "resume them") from None
     if args.dry_run:
         return 0
     counts = ", ".join(f"{outcome.count(s)} {s}" for s in ("finished", "diverged", "failed", "pending")

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from fbperl.errors import require
+from fbperl.errors import Interrupted, require
 from fbperl.sweep.grid import RunSpec
 from fbperl.sweep.task import execute_run, retryable_exceptions
 
@@ -27,6 +27,7 @@ log = logging.getLogger(__name__)
 OnStart = Callable[[RunSpec], None]
 OnDone = Callable[[RunSpec, dict[str, Any]], None]
 HEARTBEAT_S = 10.0  # how often the driver refreshes progress while it waits
+STOP_GRACE_S = 30.0  # how long a stopping Ray driver lets its cancelled runs checkpoint before killing them
 
 
 @dataclass
@@ -84,6 +85,8 @@ def _child(conn, spec: dict[str, Any], sweep_dir: str, runtime_overrides: list[s
     try:
         conn.send({"kind": "result", "result": execute_run(
             spec, sweep_dir, runtime_overrides, progress=False, train_fn=train_fn, resume_fn=resume_fn)})
+    except Interrupted as exc:  # this worker alone was signalled (the driver stops on its own signal)
+        conn.send({"kind": "error", "failure": f"interrupted by {exc.signal_name}", "retryable": True})
     except BaseException as exc:  # noqa: BLE001 - everything must reach the driver
         conn.send({"kind": "error", "failure": describe(exc),
                    "retryable": isinstance(exc, retryable_exceptions())})
@@ -192,7 +195,7 @@ def run_ray(specs: list[RunSpec], ctx: ExecContext, ray, *, max_concurrent: int 
                 on_start(spec)
                 ref = remote.options(name=f"fbperl-sweep:{spec.name}").remote(
                     spec.to_dict(), ctx.sweep_dir, ctx.runtime_overrides, progress=False,
-                    train_fn=ctx.train_fn, resume_fn=ctx.resume_fn)
+                    train_fn=ctx.train_fn, resume_fn=ctx.resume_fn, preemptible=True)
                 in_flight[ref] = spec
             done, _ = ray.wait(list(in_flight), num_returns=1, timeout=HEARTBEAT_S)
             if not done:
@@ -201,8 +204,19 @@ def run_ray(specs: list[RunSpec], ctx: ExecContext, ray, *, max_concurrent: int 
                 spec = in_flight.pop(ref)
                 on_done(spec, _ray_result(ray, ref, spec))
     finally:
-        for ref in in_flight:
-            ray.cancel(ref, force=True)
+        _stop_ray_tasks(ray, list(in_flight))
+
+
+def _stop_ray_tasks(ray, refs: list) -> None:
+    """The driver stops: cancel the running tasks politely (Ray interrupts them as SIGINT would, so a
+    training checkpoints and stops), give them STOP_GRACE_S, then kill what is left."""
+    if not refs:
+        return
+    for ref in refs:
+        ray.cancel(ref, force=False)
+    ray.wait(refs, num_returns=len(refs), timeout=STOP_GRACE_S)
+    for ref in refs:
+        ray.cancel(ref, force=True)
 
 
 def _ray_result(ray, ref, spec: RunSpec) -> dict[str, Any]:

@@ -34,7 +34,7 @@ STATE_DIR = ".sweep"
 FORMAT_NAME = "fbperl-sweep"
 FORMAT_VERSION = 1
 _STEP_FILE = re.compile(r"^step_(\d+)\.pt$")
-RUN_STATES = ("pending", "running", "finished", "failed", "diverged")
+RUN_STATES = ("pending", "running", "interrupted", "finished", "failed", "diverged")
 # spec fields that make a run what it is: a started run whose fields changed cannot be resumed as is
 IDENTITY_FIELDS = ("agent", "domain", "dataset", "dataset_path", "size", "seed", "overrides")
 

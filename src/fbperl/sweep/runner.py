@@ -19,7 +19,7 @@ from typing import Any
 
 import psutil
 
-from fbperl.errors import ConfigError, require
+from fbperl.errors import ConfigError, Interrupted, require
 from fbperl.sweep import backends
 from fbperl.sweep.datasets import prepare_datasets
 from fbperl.sweep.grid import RunSpec, SweepGrid, expand
@@ -122,13 +122,14 @@ def run_sweep(sweep_file: str | Path, options: SweepOptions | None = None) -> Sw
 
 @contextlib.contextmanager
 def _terminate_as_interrupt():
-    """SIGTERM (a cluster scheduler's stop) unwinds like Ctrl-C, so sweep.json is closed properly."""
+    """SIGTERM (a cluster scheduler's stop) unwinds like Ctrl-C, so sweep.json is closed properly (a
+    training in this process catches it first and checkpoints: :mod:`fbperl.interrupts`)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def interrupt(_signum, _frame):
-        raise KeyboardInterrupt
+    def interrupt(signum, _frame):
+        raise Interrupted(signum)
 
     previous = signal.signal(signal.SIGTERM, interrupt)
     try:
@@ -245,10 +246,12 @@ def _refresh(manifest: Manifest) -> None:
 
 
 def _close(manifest: Manifest) -> None:
-    """The driver stops: runs it left running are pending again (they resume on the next run)."""
+    """The driver stops: runs it left running are interrupted (a signal checkpointed them) or pending
+    again; both resume on the next run of the sweep."""
     for name, entry in manifest.runs.items():
         if entry.get("state") == "running":
             info = read_run_info(manifest.sweep_dir / name) or {}
-            manifest.update(name, state="pending", steps_done=info.get("steps_done", entry.get("steps_done")))
+            state = "interrupted" if info.get("status") == "interrupted" else "pending"
+            manifest.update(name, state=state, steps_done=info.get("steps_done", entry.get("steps_done")))
     manifest.set_driver(None)
     manifest.save()

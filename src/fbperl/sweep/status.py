@@ -2,8 +2,9 @@
 
 A run is **done** (run.json: finished), **diverged**, **failed** (run.json: failed, or the driver
 recorded a failure that never reached a run.json, e.g. a worker that died on every attempt),
-**running** (its driver is alive and the run started) or **pending** (not started, queued, or
-interrupted: it resumes when the sweep is run again).
+**running** (its driver is alive and the run started), **interrupted** (SIGTERM/SIGINT stopped it
+after a checkpoint at that step) or **pending** (not started, queued, or killed: it resumes or
+restarts when the sweep is run again).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 
 from fbperl.sweep.manifest import Manifest, checkpoint_step, is_finished, read_attempts, read_run_info
 
-DISPLAY_STATES = ("done", "running", "failed", "diverged", "pending")
+DISPLAY_STATES = ("done", "running", "interrupted", "failed", "diverged", "pending")
 
 
 @dataclass
@@ -43,10 +44,14 @@ def run_status(manifest: Manifest, name: str, entry: dict[str, Any], driver_aliv
         state, note = "failed", (info or {}).get("failure") or failure or "unknown reason"
     elif recorded == "running" and driver_alive:
         state, note = ("running", "") if _started_by_this_driver(manifest, name) else ("pending", "queued")
+    elif status == "interrupted":
+        step = checkpoint_step(manifest.sweep_dir / name)
+        state, note = "interrupted", (f"{(info or {}).get('signal') or 'a signal'} at step {steps_done}; resumes from "
+                                      f"its step-{step} checkpoint when the sweep is run again")
     elif info is not None:
         step = checkpoint_step(manifest.sweep_dir / name)
         then = f"resumes from its step-{step} checkpoint" if step is not None else "restarts (no checkpoint yet)"
-        state, note = "pending", f"interrupted at step {steps_done}; {then} when the sweep is run again"
+        state, note = "pending", f"stopped at step {steps_done} without a clean exit; {then} when the sweep is run again"
     else:
         state, note = "pending", ""
     return RunStatus(name, state, steps_done, steps_total, attempts, note)

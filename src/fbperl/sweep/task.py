@@ -16,9 +16,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from fbperl.errors import DivergenceError, FbperlError
+from fbperl.errors import DivergenceError, FbperlError, Interrupted
 from fbperl.sweep.grid import RunSpec
 from fbperl.sweep.manifest import has_checkpoint, is_finished, read_run_info, record_attempt
+
+
+class Preempted(Exception):
+    """A worker's run stopped by SIGTERM/SIGINT after checkpointing: the next attempt resumes from there."""
 
 
 def retryable_exceptions(import_torch: bool = False) -> tuple[type[BaseException], ...]:
@@ -27,7 +31,7 @@ def retryable_exceptions(import_torch: bool = False) -> tuple[type[BaseException
     CUDA out-of-memory counts only where torch is loaded (``import_torch`` loads it: a Ray driver
     needs the full list before any worker has imported torch).
     """
-    kinds: list[type[BaseException]] = [OSError, MemoryError]
+    kinds: list[type[BaseException]] = [OSError, MemoryError, Preempted]
     if import_torch:
         import torch  # noqa: F401
     torch = sys.modules.get("torch")
@@ -44,12 +48,14 @@ def _default_train_fns() -> tuple[Callable, Callable]:
 
 def execute_run(spec: dict[str, Any], sweep_dir: str, runtime_overrides: list[str] | None = None, *,
                 progress: bool = False, train_fn: Callable | None = None,
-                resume_fn: Callable | None = None) -> dict[str, Any]:
+                resume_fn: Callable | None = None, preemptible: bool = False) -> dict[str, Any]:
     """Train or resume ``spec`` (a RunSpec dict) in ``sweep_dir/spec.name``; returns a result dict.
 
     ``runtime_overrides`` (threads, device) come before the run's own overrides, so a sweep file
     that sets them wins. ``train_fn``/``resume_fn`` default to :func:`fbperl.train.train` and
-    :func:`fbperl.train.resume` (tests inject their own).
+    :func:`fbperl.train.resume` (tests inject their own). A run stopped by SIGTERM/SIGINT raises
+    :class:`~fbperl.errors.Interrupted` (the driver stops), or with ``preemptible`` (a Ray task: its
+    worker was preempted) :class:`Preempted`, which the backend retries.
     """
     run = RunSpec.from_dict(spec)
     run_dir = Path(sweep_dir) / run.name
@@ -71,6 +77,10 @@ def execute_run(spec: dict[str, Any], sweep_dir: str, runtime_overrides: list[st
             cfg = resolve_config(run.agent, overrides=list(runtime_overrides or []) + run.config_overrides(),
                                  domain=run.domain)
             outcome = train_fn(cfg, run.dataset_path, run_dir, overwrite=run_dir.exists(), progress=progress)
+    except Interrupted as exc:
+        if preemptible:
+            raise Preempted(f"interrupted by {exc.signal_name}: {exc}") from None
+        raise
     except DivergenceError as exc:
         return _result(run, "diverged", read_run_info(run_dir), _one_line(exc), action, started)
     except FbperlError as exc:
