@@ -118,19 +118,24 @@ def test_function_task_collected_then_relabelled_is_bit_identical(tmp_path):
     assert np.ptp(collected) > 0.1
 
 
-def test_function_tasks_relabel_fbperl_domains_too(tmp_path):
+def test_function_tasks_on_fbperl_domains_collect_and_relabel_identically(tmp_path):
+    """A maze function task, collected from random starts (`--start anywhere` moves the state after reset)."""
     from fbperl.data.collect import collect as collect_fn
     from fbperl.data.relabel import relabel
 
-    collect_fn("point_mass_maze", "random", 300, tmp_path / "maze", progress=False)
-    register_reward("point_mass_maze", "east", lambda o, a, n: n[:, 0] + 0.0 * a[:, 0])
-    assert relabel(tmp_path / "maze", ["east"], progress=False) == {"east": "relabelled"}
+    register_reward("point_mass_maze", "east", lambda o, a, n: n[:, 0] - o[:, 0] + 0.01 * a[:, 0])
+    collect_fn("point_mass_maze", "random", 300, tmp_path / "maze", task="east", start="anywhere", progress=False)
     ds = Dataset.open(tmp_path / "maze")
-    np.testing.assert_array_equal(ds.reward("east"), ds.next_observation[:, 0])
-    assert ds.meta["tasks"]["east"]["function"] is None  # a lambda has no import path to record
+    collected = np.array(ds.reward("east"))
+    expected = ds.next_observation[:, 0] - ds.observation[:, 0] + 0.01 * np.clip(ds.action[:, 0], -1, 1)
+    np.testing.assert_allclose(collected, expected, rtol=1e-5, atol=1e-7)
+    assert relabel(tmp_path / "maze", ["east"], force=True, progress=False) == {"east": "relabelled"}
+    np.testing.assert_array_equal(Dataset.open(tmp_path / "maze").reward("east"), collected)
+    assert Dataset.open(tmp_path / "maze").meta["tasks"]["east"]["function"] is None  # a lambda: no import path
     env = make_env("point_mass_maze", "east")
     obs = env.reset()
-    assert env.step(np.zeros(2))[1] == pytest.approx(float(obs[0]))
+    next_obs, reward, _ = env.step(np.zeros(2))
+    assert reward == np.float32(next_obs[0] - obs[0])
 
 
 def test_relabel_errors_are_one_line(workdir, capsys):

@@ -105,6 +105,19 @@ def test_reward_function_task_rewards_each_step_with_the_native_action():
     assert reward_functions.reward_function(PENDULUM, "cost").path == f"{__name__}:pendulum_cost"
 
 
+def test_register_a_domain_with_its_tasks_in_one_call():
+    from fbperl.envs import register_gymnasium_domain
+
+    domain = register_gymnasium_domain("MountainCarContinuous-v0", tasks={"right": lambda o, a, n: n[:, 0],
+                                                                           "fast": f"{__name__}:upright"})
+    assert domain == "gymnasium:MountainCarContinuous-v0" and list_tasks(domain) == ["env", "right", "fast"]
+    assert domain_spec(domain).episode_length == 999
+    env = make_env(domain, "right", seed=0)
+    env.reset()
+    obs, reward, _ = env.step(np.ones(1))
+    assert reward == obs[0]
+
+
 def test_function_tasks_on_fbperl_domains():
     register_reward("point_mass_maze", "east", lambda obs, action, next_obs: next_obs[:, 0])
     env = make_env("point_mass_maze", "east", seed=0)

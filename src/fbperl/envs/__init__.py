@@ -31,6 +31,7 @@ _LAZY = {
     "gymnasium_env": "fbperl.envs.as_gymnasium",
     "register_gymnasium_envs": "fbperl.envs.as_gymnasium",
     "register_reward": "fbperl.envs.reward_functions",
+    "register_gymnasium_domain": "fbperl.envs.gymnasium_domain",
 }
 
 if "gymnasium" in sys.modules:  # Gymnasium 1.x convention: `import gymnasium, fbperl.envs` registers fbperl/* ids
@@ -44,4 +45,4 @@ def __getattr__(name: str):
 
 
 __all__ = ["DmcEnv", "DomainSpec", "VectorEnv", "domain_spec", "gymnasium_env", "list_domains", "list_tasks",
-           "make_env", "register_gymnasium_envs", "register_reward", "task_rewards"]
+           "make_env", "register_gymnasium_domain", "register_gymnasium_envs", "register_reward", "task_rewards"]

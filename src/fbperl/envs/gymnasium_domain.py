@@ -159,6 +159,21 @@ def gymnasium_domain_spec(domain: str):
                       discrete=codec.discrete, env_factory=ENV_FACTORY)
 
 
+def register_gymnasium_domain(env_id: str, tasks: dict | None = None) -> str:
+    """The domain ``gymnasium:env_id``, checked now, with ``tasks`` {name: reward function or "module:function"}.
+
+    Returns the domain name, which every fbperl function and command takes.
+    """
+    from fbperl.envs.registry import domain_spec
+    from fbperl.envs.reward_functions import register_reward
+
+    domain = PREFIX + env_id
+    domain_spec(domain)
+    for name, function in (tasks or {}).items():
+        register_reward(domain, name, function)
+    return domain
+
+
 class GymnasiumDomainEnv:
     """fbperl's environment interface over ``gymnasium.make(id)``: reset() -> obs, step(a) -> (obs, r, done).
 

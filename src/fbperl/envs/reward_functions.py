@@ -207,22 +207,19 @@ class FunctionRewardEnv:
         self.domain = base.domain
         self.obs_dim, self.action_dim, self.physics_dim = base.obs_dim, base.action_dim, base.physics_dim
         self.episode_length = base.episode_length
-        self._obs: np.ndarray | None = None
 
     @property
     def terminated(self) -> bool:
         return bool(getattr(self.base, "terminated", False))
 
     def reset(self) -> np.ndarray:
-        self._obs = self.base.reset()
-        return self._obs
+        return self.base.reset()
 
     def step(self, action) -> tuple[np.ndarray, float, bool]:
-        before = self._obs if self._obs is not None else self.base.observation()
+        before = self.base.observation()  # read each step: a start sampler may have moved the state since reset
         native = self.native_action(action)
         was_open = getattr(self.base, "episode_open", True)
         obs, _reward, done = self.base.step(action)
-        self._obs = obs
         if not was_open:  # a finished Gymnasium episode: the no-op step earns nothing
             return obs, 0.0, done
         reward = self.function(before[None], np.asarray(native)[None], obs[None])[0]
