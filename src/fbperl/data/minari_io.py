@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from fbperl.data.progress import progress_bar
-from fbperl.errors import DatasetError, FbperlError, UnsupportedSpaceError, require
+from fbperl.errors import DatasetError, FbperlError, require
 
 log = logging.getLogger("fbperl.data.minari")
 EXPORT_CHUNK_EPISODES = 64  # episodes handed to Minari at once: memory stays bounded by them
