@@ -28,6 +28,7 @@ from fbperl.errors import DatasetError
 from fbperl.train import checkpoint as ckpt
 from tests.reliability.conftest import (
     assert_interrupted,
+    assert_nothing_written,
     assert_one_line_error,
     cli,
     cli_subprocess,
@@ -481,3 +482,18 @@ def test_import_killed_three_times_is_refusable_then_complete(capsys, tmp_path):
     np.testing.assert_array_equal(dataset.next_observation[-IMPORT_LENGTH:], last["observation"][1:])
     assert not partial.exists() and not stray_temp_files(out)
     assert kills >= 2
+
+
+def test_import_stopped_by_sigterm_leaves_nothing_to_refuse(capsys, tmp_path):
+    """Unlike a kill, SIGTERM lets the import remove its partial folder: a rerun needs no --overwrite."""
+    buffer = write_buffer(tmp_path / "exorl" / "point_mass_maze" / "rnd" / "buffer", IMPORT_EPISODES,
+                          length=IMPORT_LENGTH)
+    out, partial = tmp_path / "ds", tmp_path / "ds.partial"
+    proc = popen_fbperl(*import_args(buffer, out))
+    landed, err = signal_when(proc, lambda: progress_episodes(partial) >= 20, 0.0, signal.SIGTERM)
+    assert landed, "the import finished before the signal"
+    assert_interrupted(proc.returncode, err, signal.SIGTERM)
+    assert_nothing_written(out)
+    rc, err = cli(capsys, *import_args(buffer, out))
+    assert rc == 0, err
+    assert len(Dataset.open(out, verify=True)) == IMPORT_EPISODES * IMPORT_LENGTH
