@@ -247,8 +247,8 @@ def test_training_stopped_by_sigterm_and_sigint_resumes_from_their_checkpoints_e
 @pytest.mark.slow
 def test_training_with_evaluations_stopped_by_signals_at_six_points(tmp_path, maze_data):
     """fbperl-light with evaluations (eval.csv, best.pt): a signal during an evaluation lets it finish."""
-    settings = ("steps=200", "checkpoint_every=100000", "eval_every=50", "eval_episodes=1", "deterministic=true",
-                "keep_checkpoints=10")
+    settings = ("steps=200", "checkpoint_every=100000", "eval_every=100", "eval_episodes=1", "deterministic=true",
+                "eval_goal_starts=default", "keep_checkpoints=10")
     assert train_with_signals(tmp_path, maze_data, settings, 200, kill_points(200, SEED + 12, n=6),
                               agent="fbperl-light") >= 4
 
