@@ -15,7 +15,7 @@ pytest.importorskip("gymnasium")
 
 from fbperl.cli import main  # noqa: E402
 from fbperl.data import Dataset  # noqa: E402
-from fbperl.envs import list_tasks, make_env, register_reward, reward_functions  # noqa: E402
+from fbperl.envs import list_tasks, make_env, register_reward  # noqa: E402
 
 REWARDS = '''
 import numpy as np
@@ -29,14 +29,6 @@ def tilt(obs, action, next_obs):
 def wrong_shape(obs, action, next_obs):
     return next_obs[:, :2]
 '''
-
-
-@pytest.fixture(autouse=True)
-def forget_reward_functions():
-    before = {domain: dict(tasks) for domain, tasks in reward_functions._FUNCTION_TASKS.items()}
-    yield
-    reward_functions._FUNCTION_TASKS.clear()
-    reward_functions._FUNCTION_TASKS.update(before)
 
 
 @pytest.fixture

@@ -17,14 +17,6 @@ from fbperl.errors import (ConfigError, EnvironmentError_, FbperlError, MissingE
 PENDULUM, CARTPOLE = "gymnasium:Pendulum-v1", "gymnasium:CartPole-v1"
 
 
-@pytest.fixture(autouse=True)
-def forget_reward_functions():
-    before = {domain: dict(tasks) for domain, tasks in reward_functions._FUNCTION_TASKS.items()}
-    yield
-    reward_functions._FUNCTION_TASKS.clear()
-    reward_functions._FUNCTION_TASKS.update(before)
-
-
 def upright(obs, action, next_obs):
     """Pendulum-v1: cos(theta) of the next state."""
     return next_obs[:, 0]

@@ -17,14 +17,6 @@ from fbperl.envs import reward_functions  # noqa: E402
 TINY = ["net=demo", "batch_size=64", "log_every=10", "z_inference_states=300", "eval_episodes=2", "threads=1"]
 
 
-@pytest.fixture(autouse=True)
-def forget_reward_functions():
-    before = {domain: dict(tasks) for domain, tasks in reward_functions._FUNCTION_TASKS.items()}
-    yield
-    reward_functions._FUNCTION_TASKS.clear()
-    reward_functions._FUNCTION_TASKS.update(before)
-
-
 def eval_rows(path):
     with open(path) as fh:
         return list(csv.DictReader(fh))
