@@ -24,7 +24,8 @@ from fbperl.registry import Registry
 log = logging.getLogger(__name__)
 
 COLLECTORS: Registry[str] = Registry("collector")
-COLLECTORS.register("random", "fbperl.data.collect.random:RandomExplorer", help="uniform random actions")
+COLLECTORS.register("random", "fbperl.data.collect.random:RandomExplorer",
+                    help="uniform random actions (option hold=K: each draw held for K steps)")
 COLLECTORS.register("rnd", "fbperl.data.collect.rnd:RNDExplorer", help="Random Network Distillation + TD3")
 COLLECTORS.register("diayn", "fbperl.data.collect.diayn:DIAYNExplorer", help="DIAYN skills + TD3")
 
