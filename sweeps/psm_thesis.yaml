@@ -15,6 +15,10 @@
 # frozen -- is one override away, in its own sweep folder so the report keeps the thesis column
 # (a sweep `variant` would rename the agent psm:NAME, which the thesis tables do not match):
 #   fbperl sweep sweeps/psm_thesis.yaml --address auto --out runs/psm_thesis_release psm_basis_steps=250000
+# Two more ways the release differs, each one override away (see fbperl.agents.psm): its proto actions
+# lie in [-2, 0) (psm_proto_actions=release), and it trains on the first 10 % of each buffer only
+# (dataset_subset=1000000 takes a deterministic 1M-transition subset of whole episodes instead; the
+# report then files those runs under 1M, beside no thesis column).
 #
 # z_dim 128 on every domain (the release's; without it the maze's domain default would set 100); the
 # maze keeps its domain discount 0.99 (the release takes gamma from its run config). Table 6.3 reports

@@ -142,7 +142,8 @@ class CodebookForward(nn.Module):
         self.heads = nn.ModuleList(_head(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
-        features = torch.cat([self.obs_action(torch.cat([obs, action], -1)), self.obs_code(torch.cat([obs, code], -1))], -1)
+        obs_action, obs_code = torch.cat([obs, action], -1), torch.cat([obs, code], -1)
+        features = torch.cat([self.obs_action(obs_action), self.obs_code(obs_code)], -1)
         return torch.stack([head(features) for head in self.heads])
 
 
@@ -301,7 +302,8 @@ class PSMAgent:
         a, spec = self.cfg.agent, self.model.spec
         if not spec.discrete:
             noise = torch.randn((next_obs.shape[0], spec.action_dim), generator=self.generator, device=self.device)
-            next_action = losses.smoothed_target_action(self.model.actor(next_obs, z), noise, a.policy_noise, a.noise_clip)
+            next_action = self.model.actor(next_obs, z)
+            next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
             return self.target_forward(next_obs, next_action, z)
         b, n = next_obs.shape[0], spec.action_dim
         actions = torch.eye(n, device=self.device).repeat(b, 1)
