@@ -52,8 +52,9 @@ layer, two heads: ``q_heads``); actor = the FB actor (1024); Adam, lr 1e-4 for e
 scheduler, orthogonal init, batch 1024, Polyak 0.01, ``mix_ratio`` 0.5, sigma 0.2 / clip 0.3 for
 both the target smoothing and the actor's noise (``policy_noise``, ``noise_clip``), target
 pessimism 0 and actor pessimism 0.5 (``psm_target_pessimism``, ``psm_actor_pessimism``), 16 code
-bits (``psm_code_bits``). psi_bin and phi share one Adam (they always step together; Adam is
-per-parameter, so this equals [R]'s two), psi and the actor have one each.
+bits (``psm_code_bits``); the layer layout within each network follows [I] and the widths of [R]'s
+``ArchiConfig`` (we could not read [R]'s network module itself). psi_bin and phi share one Adam (they
+always step together; Adam is per-parameter, so this equals [R]'s two), psi and the actor have one each.
 
 Metrics: ``basis_*`` (codebook head), ``ortho_loss``, ``task_*`` and ``fz``/``fz_abs_max`` (task head,
 psi^T z), ``actor_*``; ``fb_loss``, read by the divergence guard and the progress bar, is the task
