@@ -131,11 +131,12 @@ def _edit_config(run: Path, **changes) -> None:
 
 
 def test_resume_refuses_an_incompatible_config_and_says_what_differs(capsys, unfinished_run):
+    z_dim = yaml.safe_load((unfinished_run / "config.yaml").read_text())["agent"]["z_dim"]  # the domain's default
     _edit_config(unfinished_run, agent__z_dim=32, train__seed=5)
     before = tree_digest(unfinished_run)
     rc, err = cli(capsys, "train", "--resume", unfinished_run, "--no-progress")
     assert_one_line_error(rc, err, "config.yaml differs from the config step_000000000020.pt was written with",
-                          "agent.z_dim 50 -> 32", "train.seed 0 -> 5")
+                          f"agent.z_dim {z_dim} -> 32", "train.seed 0 -> 5")
     assert tree_digest(unfinished_run) == before
 
 
