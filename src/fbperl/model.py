@@ -190,6 +190,13 @@ class FBModel(nn.Module):
             action = action[0]
         return action.cpu().numpy() if as_numpy else action
 
+    def policy_for(self, z=None, *, goal=None, rewards=None, action_space=None):
+        """A plain callable policy (numpy observation in, action out) for ``z``, a ``goal`` or
+        ``rewards=(next_observations, rewards)``: :func:`fbperl.policy.policy_for` on this model."""
+        from fbperl.policy import policy_for
+
+        return policy_for(self, z, goal=goal, rewards=rewards, action_space=action_space)
+
     # -- z inference ------------------------------------------------------------------------
     goal_z_depends_on_state = False  # HILP's goal z = phi(g) - phi(s) does; FB's B(g) does not
 

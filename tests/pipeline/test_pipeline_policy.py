@@ -61,6 +61,7 @@ def test_continuous_policy_acts_in_the_environments_units():
         np.testing.assert_array_equal(raw(obs), expected)
         np.testing.assert_array_equal(action, (2.0 * expected).astype(np.float32))  # Box(-2, 2): u = 2a
         assert action.dtype == np.float32 and env.action_space.contains(action)
+        np.testing.assert_array_equal(fb.policy_for(goal=goal, action_space=env.action_space)(obs), action)
         obs, *_ = env.step(action)
 
 
