@@ -262,6 +262,20 @@ def sample_gaussian_z(n: int, z_dim: int, generator: torch.Generator, device: to
     return project_to_sphere(torch.randn(n, z_dim, generator=generator, device=device))
 
 
+def sample_training_z(backward_map: nn.Module, next_obs: torch.Tensor, z_dim: int, mix_ratio: float,
+                      generator: torch.Generator) -> torch.Tensor:
+    """Training z of the FB family: Gaussian on the sqrt(d) sphere or, with probability ``mix_ratio`` per
+    sample, ``backward_map`` of a random batch state (the batch's next states, permuted)."""
+    b = next_obs.shape[0]
+    gaussian = sample_gaussian_z(b, z_dim, generator, next_obs.device)
+    if mix_ratio == 0:
+        return gaussian
+    perm = torch.randperm(b, generator=generator, device=next_obs.device)
+    with torch.no_grad():
+        backward_z = backward_map(next_obs[perm])
+    return mix_z(gaussian, backward_z, mix_ratio, generator)
+
+
 def mix_z(gaussian_z: torch.Tensor, backward_z: torch.Tensor, mix_ratio: float, generator: torch.Generator) -> torch.Tensor:
     """Per sample, with probability ``mix_ratio`` use B(s_random) instead of the Gaussian z."""
     use_backward = torch.rand(gaussian_z.shape[0], 1, generator=generator, device=gaussian_z.device) < mix_ratio

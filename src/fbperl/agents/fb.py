@@ -28,7 +28,7 @@ from fbperl import losses
 from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
 from fbperl.config import Config, TrainConfig, validate_for_device
-from fbperl.model import FBModel, ModelSpec, mix_z, sample_gaussian_z
+from fbperl.model import FBModel, ModelSpec, sample_training_z
 from fbperl.nets import OutOfSampleValue
 from fbperl.nets.init import init_weights
 from fbperl.nets.inputs import set_input_statistics, with_input
@@ -135,14 +135,8 @@ class FBAgent:
     # -- z ------------------------------------------------------------------------------------
     def sample_z(self, next_obs: torch.Tensor) -> torch.Tensor:
         """Training z: Gaussian, or B of a random batch state (the batch's next states, permuted)."""
-        b = next_obs.shape[0]
-        gaussian = sample_gaussian_z(b, self.cfg.agent.z_dim, self.generator, self.device)
-        if self.cfg.agent.mix_ratio == 0:
-            return gaussian
-        perm = torch.randperm(b, generator=self.generator, device=self.device)
-        with torch.no_grad():
-            backward_z = self.model.backward_map(next_obs[perm])
-        return mix_z(gaussian, backward_z, self.cfg.agent.mix_ratio, self.generator)
+        return sample_training_z(self.model.backward_map, next_obs, self.cfg.agent.z_dim, self.cfg.agent.mix_ratio,
+                                 self.generator)
 
     # -- update -------------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:

@@ -78,7 +78,7 @@ from fbperl.agents.fb import _frozen_copy, _optimizer
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.errors import CheckpointError, ConfigError
-from fbperl.model import MODEL_JSON, FBModel, ModelSpec, mix_z, sample_gaussian_z
+from fbperl.model import MODEL_JSON, FBModel, ModelSpec, sample_training_z
 from fbperl.nets.init import init_weights
 from fbperl.nets.inputs import set_input_statistics, with_input
 from fbperl.nets.mlp import Preprocessor
@@ -289,14 +289,8 @@ class PSMAgent:
     # -- stage 2: the task head and the actor --------------------------------------------------------
     def sample_z(self, next_obs: torch.Tensor) -> torch.Tensor:
         """Gaussian z on the sqrt(d) sphere, or phi of a shuffled batch state with probability ``mix_ratio``."""
-        b = next_obs.shape[0]
-        gaussian = sample_gaussian_z(b, self.cfg.agent.z_dim, self.generator, self.device)
-        if self.cfg.agent.mix_ratio == 0:
-            return gaussian
-        perm = torch.randperm(b, generator=self.generator, device=self.device)
-        with torch.no_grad():
-            phi_z = self.model.backward_map(next_obs[perm])
-        return mix_z(gaussian, phi_z, self.cfg.agent.mix_ratio, self.generator)
+        return sample_training_z(self.model.backward_map, next_obs, self.cfg.agent.z_dim, self.cfg.agent.mix_ratio,
+                                 self.generator)
 
     def _next_forward(self, next_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """psi^-(s', a', z): (heads, b, d); a' smoothed actor action, or greedy on the pessimistic Q if discrete."""
