@@ -48,6 +48,7 @@ import torch
 from torch import nn
 
 from fbperl import losses
+from fbperl.agents.persistence import NamedStateMixin
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.errors import CheckpointError, FbperlError
@@ -157,7 +158,7 @@ class HILPModel(FBModel):
         return super().load(directory, device=device)
 
 
-class HILPAgent:
+class HILPAgent(NamedStateMixin):
     """phi (two value heads + targets), latent critic (+ target), actor, optimisers and the update."""
 
     def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
@@ -299,22 +300,6 @@ class HILPAgent:
     # -- persistence ----------------------------------------------------------------------------
     _MODULES = ("phi2", "target_phi1", "target_phi2", "target_forward")
     _OPTIMIZERS = ("phi_optimizer", "critic_optimizer", "actor_optimizer")
-
-    def state_dict(self) -> dict:
-        """Everything needed to continue training exactly."""
-        state = {"model": self.model.state_dict(), "generator": self.generator.get_state(), "step": self.step}
-        for name in self._MODULES + self._OPTIMIZERS:
-            if getattr(self, name) is not None:
-                state[name] = getattr(self, name).state_dict()
-        return state
-
-    def load_state_dict(self, state: dict) -> None:
-        self.model.load_state_dict(state["model"])
-        for name in self._MODULES + self._OPTIMIZERS:
-            if getattr(self, name) is not None:
-                getattr(self, name).load_state_dict(state[name])
-        self.generator.set_state(state["generator"])
-        self.step = state["step"]
 
     def parameters_vector(self) -> torch.Tensor:
         """All trainable parameters flattened (for determinism and resume tests)."""

@@ -73,6 +73,7 @@ import torch
 from torch import nn
 
 from fbperl import losses
+from fbperl.agents.persistence import NamedStateMixin
 from fbperl.agents import psm_codebook as codebook
 from fbperl.agents.fb import _frozen_copy, _optimizer
 from fbperl.batch import Batch
@@ -194,7 +195,7 @@ class PSMModel(FBModel):
 
 
 # -- agent -------------------------------------------------------------------------------------------
-class PSMAgent:
+class PSMAgent(NamedStateMixin):
     """Codebook head, phi, task head, actor, their targets and optimisers, and the update."""
 
     def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
@@ -345,22 +346,6 @@ class PSMAgent:
     # -- persistence ---------------------------------------------------------------------------------
     _MODULES = ("codebook_forward", "target_codebook", "target_phi", "target_forward")
     _OPTIMIZERS = ("basis_optimizer", "task_optimizer", "actor_optimizer")
-
-    def state_dict(self) -> dict:
-        """Everything needed to continue training exactly."""
-        state = {"model": self.model.state_dict(), "generator": self.generator.get_state(), "step": self.step}
-        for name in self._MODULES + self._OPTIMIZERS:
-            if getattr(self, name) is not None:
-                state[name] = getattr(self, name).state_dict()
-        return state
-
-    def load_state_dict(self, state: dict) -> None:
-        self.model.load_state_dict(state["model"])
-        for name in self._MODULES + self._OPTIMIZERS:
-            if getattr(self, name) is not None:
-                getattr(self, name).load_state_dict(state[name])
-        self.generator.set_state(state["generator"])
-        self.step = state["step"]
 
     def parameters_vector(self) -> torch.Tensor:
         """All trainable parameters flattened (for determinism and resume tests)."""
