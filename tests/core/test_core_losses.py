@@ -86,6 +86,47 @@ def test_fb_measure_loss_two_heads_are_summed():
     close(loss, 11.5 / 12 - 1.0)
 
 
+@pytest.mark.parametrize("heads", [1, 2])
+@pytest.mark.parametrize("per_row", [False, True])
+def test_factored_fb_measure_loss_equals_the_explicit_one_with_its_gradients(heads, per_row):
+    # the factored form never forms M = F B^T; value and gradients must match fb_measure_loss(F B^T) exactly
+    g = torch.Generator().manual_seed(3)
+    forward = torch.randn(heads, 40, 7, generator=g, dtype=torch.float64, requires_grad=True)
+    backward = torch.randn(40, 7, generator=g, dtype=torch.float64, requires_grad=True)
+    target = torch.randn(40, 40, generator=g, dtype=torch.float64)
+    discount = torch.rand(40, generator=g, dtype=torch.float64) if per_row else 0.9
+    explicit = losses.fb_measure_loss(forward @ backward.T, target, discount)
+    factored = losses.fb_measure_loss_factored(forward if heads > 1 else forward[0], backward, target, discount)
+    for a, b in zip(explicit, factored):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
+    for a, b in zip(torch.autograd.grad(explicit[0], (forward, backward)), torch.autograd.grad(factored[0], (forward, backward))):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_factored_fb_measure_loss_by_hand():
+    # M = F B^T with F = I_3 (rows e_i), B = M^T: the hand-computed cases above hold for the factors too
+    loss, off, diag = losses.fb_measure_loss_factored(torch.eye(3), M.T, T, 0.5)
+    close(off, 0.5 * 8.75 / 6)
+    close(diag, -1.0)
+    close(loss, 0.5 * 8.75 / 6 - 1.0)
+
+
+def test_orthonormality_loss_matches_the_b_by_b_form():
+    g = torch.Generator().manual_seed(4)
+    backward = torch.randn(30, 6, generator=g, dtype=torch.float64)
+    cov = backward @ backward.T
+    expected_off = losses.off_diagonal(cov.pow(2)).mean()
+    loss, off, diag = losses.orthonormality_loss(backward)
+    torch.testing.assert_close(off, expected_off, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(diag, -2.0 * torch.diagonal(cov).mean(), rtol=1e-12, atol=1e-12)
+
+
+def test_min_over_heads_equals_min_along_the_first_axis():
+    x = torch.randn(3, 4, 5, generator=torch.Generator().manual_seed(5))
+    assert torch.equal(losses.min_over_heads(x), x.min(0).values)
+    assert torch.equal(losses.min_over_heads(x[:1]), x[0])
+
+
 def test_orthonormality_loss():
     # C = B B^T = [[1, 0, 1], [0, 1, 1], [1, 1, 2]]
     # off-diagonal C^2: 0, 1, 0, 1, 1, 1 -> mean 4/6; diagonal: -2 * mean(1, 1, 2) = -8/3
