@@ -193,6 +193,23 @@ def test_sampler_memmap_and_resident_paths_agree_and_resume_exactly(dataset_path
         torch.testing.assert_close(restored.sample().obs, want)
 
 
+def test_a_memory_mapped_sampler_advises_random_access_and_reads_the_same_rows(dataset_path, monkeypatch):
+    import mmap
+
+    from fbperl.data.sampler import advise_random_access
+
+    ds = Dataset.open(dataset_path)
+    advised = []
+    monkeypatch.setattr("fbperl.data.sampler.advise_random_access", lambda a: advised.append(a) or True)
+    monkeypatch.setattr("fbperl.data.sampler.RESIDENT_MAX_BYTES", 0)
+    mapped = TransitionSampler(ds, batch_size=16, seed=7)
+    assert len(advised) == 4  # observation, action, next_observation, discount
+    rows = TransitionSampler(ds, batch_size=16, seed=7).sample_indices()
+    np.testing.assert_array_equal(mapped.sample().obs.numpy(), ds.observation[rows])
+    assert advise_random_access(ds.array("observation")) is hasattr(mmap, "MADV_RANDOM")
+    assert advise_random_access(np.zeros(3)) is False  # not a memory map: nothing to advise
+
+
 def test_sampler_on_a_subset_only_sees_its_rows(dataset_path):
     ds = Dataset.open(dataset_path)
     subset = ds.subset(20, seed=1)

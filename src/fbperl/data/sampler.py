@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,10 @@ class TransitionSampler:
             self.columns["reward"] = reward_array_name(task)
         self.resident = bool(on_device) or self._column_bytes() <= RESIDENT_MAX_BYTES
         self._tensors: dict[str, torch.Tensor] = {}
+        if not self.resident:
+            # batches read scattered rows: tell the kernel not to read ahead around each one
+            for name in self.columns.values():
+                advise_random_access(dataset.array(name))
         if self.resident:
             self._tensors = {field: self._to_device(name) for field, name in self.columns.items()}
             if self.discrete:
@@ -113,6 +118,21 @@ class TransitionSampler:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.rng.bit_generator.state = state["rng"]
+
+
+def advise_random_access(array) -> bool:
+    """``madvise(MADV_RANDOM)`` on the memory map under ``array`` (a numpy memmap); False where the array
+    is not a memory map or the platform has no such advice.
+
+    Without it, every scattered row read faults in a whole read-ahead window, so the page cache of a
+    large dataset fills many times faster than the rows actually sampled (``benchmarks/memory.py``).
+    """
+    mapping = getattr(array, "_mmap", None)
+    advice = getattr(mmap, "MADV_RANDOM", None)
+    if mapping is None or advice is None or not hasattr(mapping, "madvise"):
+        return False
+    mapping.madvise(advice)
+    return True
 
 
 def held_action_starts(dataset: Dataset, steps: int, chunk: int = 1 << 20) -> np.ndarray:
