@@ -7,9 +7,12 @@ A full config has three sections, each a dataclass with unique field names so a 
 - :class:`NetworkConfig` -- sizes and architecture of F, B, actor and O;
 - :class:`TrainConfig`  -- the loop (steps, evaluation, checkpoints, device, speed switches).
 
-The agent preset (``fb``, ``fbperl-light``, ``fbperl-reg``, ...) fills in its column of Table 5.2,
-then the size preset ``net`` (``thesis`` | ``small`` | ``demo``) scales widths, then a YAML file,
-then ``key=value`` overrides, each later source winning.
+The config describes the whole agent: ``algorithm`` names the class that trains it and every
+variant's switch and coefficient is a key, so a resolved config alone rebuilds the agent. The agent
+presets (named sets of these keys) live in :mod:`fbperl.agents.presets`, which imports this module
+and never the other way round; :func:`fbperl.agents.resolve_config` applies a preset, the domain's
+defaults, the size preset ``net`` (``thesis`` | ``small`` | ``demo``, which scales widths), a YAML
+file and ``key=value`` overrides, each later source winning (:func:`apply_sources`).
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from fbperl.errors import ConfigError, UnknownNameError
 class AgentConfig:
     """The maths of one agent. Defaults: Table 5.2, "Ours" column (FB-PERL)."""
 
+    # the agent class: the FB family (every switch below), HILP, or PSM (their own maths)
+    algorithm: Literal["fb", "hilp", "psm"] = "fb"
     z_dim: int = 50  # latent dimension d; z lives on the sphere of radius sqrt(d)
     discount: float = 0.98  # gamma
     lr: float = 1e-4  # F, B (and O) optimiser
@@ -64,6 +69,14 @@ class AgentConfig:
     conservative_alpha_init: float = 1.0
     conservative_alpha_lr: float = 1e-3
     conservative_alpha_fixed: bool = False  # True: alpha stays at its initial value
+    # in-sample scalar value regulariser over FB (thesis 6.5; fbperl.agents.value_regularisers)
+    value_regulariser: Literal["none", "iql", "sql", "eql"] = "none"
+    value_alpha: float = 2.0  # a of the SQL / EQL value objectives (Xu et al.'s default)
+    value_q_coef: float = 1.0  # weight of the implicit-reward Q-loss with the V target
+    # HILP (fbperl.agents.hilp cites the source of each)
+    hilp_phi_lr_coef: float = 5.0  # phi's learning rate = coef x lr
+    hilp_phi_polyak: float = 0.005  # phi targets' Polyak rate
+    hilp_random_goal: float = 0.375  # P(goal = a random batch state) instead of the trajectory's future
     # PSM (proto successor measures; fbperl.agents.psm cites the released code for each)
     psm_code_bits: int = 16  # bits of the proto-policy codes: 2^bits fixed pseudo-random policies
     psm_basis_steps: int = 0  # 0: every stage every update; N: the basis alone for N updates, then phi frozen
@@ -85,13 +98,15 @@ class NetworkConfig:
     f_heads: int = 4
     f_dropout: float = 0.1
     f_tokens: Literal[1, 2] = 1  # 1: concat(P(s,a), P(s,z)) as one token (thesis code); 2: two tokens
-    b_hidden_dim: int = 512
+    b_hidden_dim: int = 512  # transformer width (or MLP hidden width for b_arch=mlp)
     b_layers: int = 2
     b_heads: int = 8
-    b_dropout: float = 0.0
-    actor_hidden_dim: int = 1024
-    o_hidden_dim: int = 1024
+    b_dropout: float = 0.0  # the thesis's text says none
+    actor_hidden_dim: int = 1024  # the actor head's hidden width (after its preprocessors)
+    o_hidden_dim: int = 1024  # FB-PERL-regularized's O(s, z), and the value regularisers' V(s, z)
     o_layers: int = 2
+    hilp_phi_hidden_dim: int = 512  # HILP's phi(s) (PSM's phi is its B: b_hidden_dim, b_layers)
+    hilp_phi_layers: int = 2
     # inputs (not in SPEC/thesis; defaults keep the literal networks): standardise observations with the
     # training data's statistics inside F, B, actor and O; feed B only the domain's goal space (maze: x, y)
     obs_norm: bool = False
@@ -132,7 +147,7 @@ NET_PRESETS = ("thesis", "small", "demo")
 # Width divisors of the size presets; depth, heads and z_dim stay those of the thesis.
 _NET_WIDTH_DIVISOR = {"thesis": 1, "small": 4, "demo": 8}
 _WIDTH_FIELDS = ("preprocessor_hidden_dim", "preprocessor_feature_dim", "f_hidden_dim",
-                 "b_hidden_dim", "actor_hidden_dim", "o_hidden_dim")
+                 "b_hidden_dim", "actor_hidden_dim", "o_hidden_dim", "hilp_phi_hidden_dim")
 
 
 @dataclass
@@ -168,8 +183,24 @@ class Config:
                 raise ConfigError(f"config section {section!r} must hold a mapping of keys to values, not {values!r}")
             for key, value in (values or {}).items():
                 _set_field(cfg, section, key, value)
+        if "algorithm" not in (data.get("agent") or {}):
+            _upgrade_legacy(cfg, data.get("arch") or {})
         validate(cfg)
         return cfg
+
+
+# Configs written before the config named the agent's algorithm and value regulariser (issue 18):
+# their agent_name chose them, and HILP sized phi with B's keys.
+LEGACY_AGENT_KEYS = {"hilp": {"algorithm": "hilp"}, "psm": {"algorithm": "psm"},
+                     "fbperl+iql": {"value_regulariser": "iql"}, "fbperl+sql": {"value_regulariser": "sql"},
+                     "fbperl+eql": {"value_regulariser": "eql"}}
+
+
+def _upgrade_legacy(cfg: Config, arch_values: dict[str, Any]) -> None:
+    for key, value in LEGACY_AGENT_KEYS.get(cfg.agent_name, {}).items():
+        setattr(cfg.agent, key, value)
+    if cfg.agent.algorithm == "hilp" and "hilp_phi_hidden_dim" not in arch_values:
+        cfg.arch.hilp_phi_hidden_dim, cfg.arch.hilp_phi_layers = cfg.arch.b_hidden_dim, cfg.arch.b_layers
 
 
 def _field_index() -> dict[str, str]:
@@ -292,14 +323,19 @@ def apply_net_preset(cfg: Config, name: str) -> None:
     cfg.net = name
 
 
+def split_key_value(text: str) -> tuple[str, str] | None:
+    """``"lr = 3e-4"`` -> ``("lr", "3e-4")``, stripped; None without an ``=`` or a key (callers word the error)."""
+    key, sep, value = text.partition("=")
+    return (key.strip(), value.strip()) if sep and key.strip() else None
+
+
 def parse_overrides(pairs: list[str]) -> list[tuple[str, str]]:
     """``["lr=3e-4", "steps=1000"]`` -> ``[("lr", "3e-4"), ("steps", "1000")]``."""
     out = []
     for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
+        if (split := split_key_value(pair)) is None:
             raise ConfigError(f"override {pair!r} is not of the form key=value")
-        out.append((key.strip(), value.strip()))
+        out.append(split)
     return out
 
 
@@ -349,30 +385,11 @@ def _flatten_yaml(data: dict[str, Any]) -> list[tuple[str, Any]]:
     return sorted(items, key=lambda kv: kv[0] != "net")
 
 
-def domain_defaults(domain: str | None) -> list[tuple[str, Any]]:
-    """The config keys a domain sets (e.g. the maze's discount 0.99 and z_dim 100); [] for None."""
-    if domain is None:
-        return []
-    from fbperl.envs.registry import domain_spec
-
-    return list(domain_spec(domain).agent_defaults)
-
-
-def resolve_config(
-    agent: str,
-    yaml_file: str | Path | None = None,
-    overrides: list[str] | None = None,
-    domain: str | None = None,
-) -> Config:
-    """Agent preset -> domain defaults -> YAML file -> key=value overrides; a validated :class:`Config`.
-
-    ``domain`` (the dataset's) applies that domain's :func:`domain_defaults`; every later source wins,
-    so the thesis-literal values stay one key away (e.g. ``discount=0.98 z_dim=50`` on the maze).
-    """
-    from fbperl.agents.registry import agent_preset
-
-    cfg = agent_preset(agent)
-    for key, value in domain_defaults(domain):
+def apply_sources(cfg: Config, defaults: list[tuple[str, Any]] = (), yaml_file: str | Path | None = None,
+                  overrides: list[str] | None = None) -> Config:
+    """``defaults`` (a domain's) -> YAML file -> key=value overrides onto ``cfg``, each later source
+    winning; the validated ``cfg``. :func:`fbperl.agents.resolve_config` starts it from an agent preset."""
+    for key, value in defaults:
         set_key(cfg, key, value)
     if yaml_file is not None:
         data = load_yaml(yaml_file)
@@ -410,7 +427,7 @@ def validate(cfg: Config) -> None:
     if a.b_reg_coef > 0 and a.batch_size < a.z_dim:
         raise ConfigError(f"b_reg_coef > 0 needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
                           "the B regulariser inverts the batch covariance of B")
-    if cfg.agent_name in ("fbperl+iql", "fbperl+sql", "fbperl+eql") and a.batch_size < a.z_dim:
+    if a.value_regulariser != "none" and a.batch_size < a.z_dim:
         raise ConfigError(f"{cfg.agent_name} needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
                           "its implicit reward inverts the batch covariance of B")
     if a.b_reg_coef > 0 and t.autocast == "bf16":

@@ -40,11 +40,11 @@ class DemoSettings:
     episode_length: int = 1000
     agent: str = "fb"
     recipe: str | None = RECIPE
-    steps: int = 10_000
+    steps: int = 10_000  # gradient updates
     eval_every: int = 5_000
     eval_episodes: int = 10
-    trajectories_per_task: int = 3
-    z_states: int = 10_000
+    trajectories_per_task: int = 3  # episodes drawn per task in the trajectory figures
+    z_states: int = 10_000  # labelled states of reward z inference
     seed: int = 0
     extra_overrides: list[str] = field(default_factory=list)
 
@@ -91,7 +91,7 @@ class DemoResult:
 
 
 def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: bool = True) -> DemoResult:
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
     from fbperl.train import train
@@ -195,8 +195,8 @@ def format_table(table: pd.DataFrame, agent: str) -> str:
 
 def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings) -> list[Path]:
     from fbperl.evaluate import labelled_indices, reward_task_z, rollout
-    from fbperl.plots import plot_learning_curves, plot_maze_trajectories
-    from fbperl.rundir import atomic_write_bytes
+    from fbperl.figures import plot_learning_curves, plot_maze_trajectories
+    from fbperl.files import atomic_write_bytes
 
     markdown = format_table(table, settings.agent)
     atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())

@@ -58,10 +58,6 @@ class MissingExtraError(FbperlError):
         )
 
 
-class NotImplementedYetError(FbperlError):
-    """A documented command whose implementation has not landed yet."""
-
-
 def require(package: str, extra: str, purpose: str):
     """Import an optional dependency or raise MissingExtraError naming the pip extra."""
     import importlib

@@ -1,4 +1,5 @@
-"""Zero-shot evaluation: infer z for a task or goal, then roll the policy out, all episodes batched.
+"""Zero-shot evaluation: infer z for a task or goal, then roll the policy out, all episodes batched;
+and :func:`evaluate_run`, what ``fbperl eval`` calls on a saved run.
 
 All ``episodes`` of a task run at once in a :class:`~fbperl.envs.VectorEnv` and every step is one
 batched forward pass of the policy. A task's z is inferred from a fixed, seeded set of labelled
@@ -8,12 +9,15 @@ dataset states (SPEC section 7), so the same checkpoint and seed always give the
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from fbperl import rundir
 from fbperl.data import Dataset
 from fbperl.envs import VectorEnv, list_tasks
+from fbperl.errors import DatasetError, FbperlError, UnknownNameError, require
 from fbperl.rundir import GOAL_ANYWHERE_PREFIX, GOAL_PREFIX, is_goal_task  # noqa: F401  (re-exported)
 
 GOAL_EVAL_TASK = "reach_top_left"  # any maze task: goal episodes score by distance, not by its reward
@@ -191,3 +195,67 @@ def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goa
 def summarise(rollouts: dict[str, Rollout]) -> dict[str, float]:
     """Task -> mean return over its episodes."""
     return {task: float(np.mean([r.ret for r in ro.results])) for task, ro in rollouts.items()}
+
+
+def evaluate_run(run_dir: Path, *, tasks=None, episodes: int = 10, checkpoint=None, seed: int = 0,
+                 out: Path | None = None, video: bool = False, verify: bool = True):
+    """Evaluate and write a CSV (step, task, kind, episode, return, success); returns (path, scores)."""
+    from fbperl.agents import load_run_model
+
+    if episodes <= 0:
+        raise FbperlError(f"--episodes {episodes}: must be positive")
+    if video:  # before the evaluation, so a missing extra costs nothing and writes nothing
+        require("imageio", "video", "writing videos")
+        require("imageio_ffmpeg", "video", "writing MP4 videos")
+    model, info, cfg = load_run_model(Path(run_dir), checkpoint)
+    domain = info["domain"]
+    dataset = Dataset.open(info["dataset_path"])  # first: opening it registers its reward-function tasks
+    valid = list_tasks(domain)
+    for task in tasks or []:
+        if not is_goal_task(task) and task not in valid:
+            raise UnknownNameError(f"task of {domain}", task, valid)
+    if verify:  # z inference reads its rewards and states
+        from fbperl.train.setup import verify_dataset
+
+        verify_dataset(dataset, progress=True)
+    if cfg.train.dataset_subset and cfg.train.dataset_subset <= len(dataset):
+        dataset = dataset.subset(cfg.train.dataset_subset, seed=cfg.train.seed)  # the trainer's view of the data
+    tasks, goals = run_eval_tasks(Path(run_dir), dataset, domain, tasks)
+    with torch.no_grad():
+        rollouts = evaluate(model, dataset, domain, tasks=tasks, episodes=episodes, seed=seed,
+                            z_states=cfg.train.z_inference_states, goals=goals,
+                            goal_starts=goal_starts(cfg.train.eval_goal_starts))
+    label = checkpoint or "final"
+    out = out or rundir.evaluation_csv(run_dir, label, seed)
+    rundir.write_eval_csv(out, rundir.eval_rows(info.get("steps_done", 0), rollouts))
+    if video:
+        from fbperl.video import write_task_videos
+
+        rows = labelled_indices(dataset, cfg.train.z_inference_states, seed)
+        task_z = {task: reward_task_z(model, dataset, task, rows) for task in rollouts if not is_goal_task(task)}
+        write_task_videos(model, domain, task_z, out.parent / f"{label}_videos", seed)
+    return out, summarise(rollouts)
+
+
+def run_eval_tasks(run_dir: Path, dataset, domain: str, tasks: list[str] | None) -> tuple[list[str], bool]:
+    """(reward tasks and goals to evaluate, whether to add the maze goals) for ``fbperl eval``.
+
+    By default what training evaluated: the dataset's relabelled tasks, plus the maze goals. A
+    requested reward task the dataset has no rewards for is refused before any rollout, naming
+    the tasks this run can be evaluated on.
+    """
+    from fbperl.train.setup import eval_tasks_for, evaluates_goals
+
+    if tasks is None:
+        if not dataset.tasks and evaluates_goals(domain):
+            return [], True  # nothing relabelled: the maze goals need no rewards
+        return eval_tasks_for(dataset, domain), evaluates_goals(domain)
+    missing = [task for task in tasks if not is_goal_task(task) and task not in dataset.tasks]
+    if missing:
+        relabelled = ", ".join(dataset.tasks) or "none"
+        goals = " and the maze goals (goal:NAME, goal_anywhere:NAME)" if evaluates_goals(domain) else ""
+        raise DatasetError(
+            f"{run_dir}: no rewards for task {missing[0]!r} in its dataset {dataset.path}, so z cannot be "
+            f"inferred; this run can be evaluated on its relabelled tasks ({relabelled}){goals}, or run "
+            f"`fbperl data relabel {dataset.path} --task {missing[0]}` first")
+    return list(tasks), False

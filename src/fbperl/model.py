@@ -25,9 +25,7 @@ from fbperl.errors import CheckpointError, ConfigError
 from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
 from fbperl.nets.inputs import set_input_statistics, with_input
 from fbperl.nets.mlp import project_to_sphere
-
-MODEL_WEIGHTS = "model.safetensors"
-MODEL_JSON = "model.json"
+from fbperl.rundir import MODEL_JSON, MODEL_WEIGHTS, read_model_class
 
 
 @dataclass
@@ -68,7 +66,7 @@ def goal_space_indices(b_input: str, domain: str | None, obs_dim: int) -> list[i
     """The observation indices B reads: None (all) for ``observation``, the domain's goal space for ``goal``."""
     if b_input == "observation":
         return None
-    from fbperl.envs.registry import domain_spec
+    from fbperl.envs.domains import domain_spec
 
     if domain is None:
         raise ConfigError("b_input=goal needs the dataset's domain (its goal space)")
@@ -154,9 +152,8 @@ class FBModel(nn.Module):
         """Discrete domains: F(s, a, z)^T z for every action, min over heads: (b, n_actions)."""
         forward_map = forward_map or self.forward_map
         b, n = obs.shape[0], self.spec.action_dim
-        actions = torch.eye(n, device=obs.device).repeat(b, 1)
-        f = forward_map(obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
-        return (f * z.repeat_interleave(n, 0)).sum(-1).min(0).values.view(b, n)
+        obs_rep, actions, z_rep = every_action(obs, z, n)
+        return (forward_map(obs_rep, actions, z_rep) * z_rep).sum(-1).min(0).values.view(b, n)
 
     def backward(self, obs: torch.Tensor) -> torch.Tensor:
         """B(s'): (b, d), on the sphere of radius sqrt(d)."""
@@ -173,8 +170,8 @@ class FBModel(nn.Module):
     def act(self, obs, z):
         """Greedy action for ``obs`` (one state or a batch) and ``z``; numpy in -> numpy out."""
         as_numpy = isinstance(obs, np.ndarray)
-        obs_t = _as_tensor(obs, self.device)
-        z_t = _as_tensor(z, self.device)
+        obs_t = as_tensor(obs, self.device)
+        z_t = as_tensor(z, self.device)
         single = obs_t.dim() == 1
         if single:
             obs_t = obs_t.unsqueeze(0)
@@ -203,8 +200,8 @@ class FBModel(nn.Module):
     @torch.no_grad()
     def infer_z_from_rewards(self, next_obs, rewards, obs=None, chunk: int = 4096) -> torch.Tensor:
         """z_R = sqrt(d) normalise(sum_k r(s_k) B(s_k)) over labelled next states s_k (``obs`` unused by FB)."""
-        obs_t = _as_tensor(next_obs, self.device)
-        rewards_t = _as_tensor(rewards, self.device).reshape(-1)
+        obs_t = as_tensor(next_obs, self.device)
+        rewards_t = as_tensor(rewards, self.device).reshape(-1)
         total = torch.zeros(self.spec.z_dim, device=self.device)
         for start in range(0, obs_t.shape[0], chunk):
             b = self._eval_backward(obs_t[start:start + chunk])
@@ -216,7 +213,7 @@ class FBModel(nn.Module):
     @torch.no_grad()
     def infer_z_from_goal(self, goal_obs, obs=None) -> torch.Tensor:
         """z_g = sqrt(d) normalise(B(s_g)); one goal (obs_dim,) or a batch (n, obs_dim); ``obs`` unused by FB."""
-        goal = _as_tensor(goal_obs, self.device)
+        goal = as_tensor(goal_obs, self.device)
         single = goal.dim() == 1
         z = self._eval_backward(goal.unsqueeze(0) if single else goal)
         return z[0] if single else z
@@ -230,16 +227,24 @@ class FBModel(nn.Module):
         return out
 
     # -- persistence ------------------------------------------------------------------------
+    MODEL_CLASS = "fb"  # model.json's "model_class": the class :func:`fbperl.agents.load_model` rebuilds
+
     def save(self, directory: str | Path) -> None:
         """Write ``model.safetensors`` + ``model.json`` atomically into ``directory``."""
         from safetensors.torch import save as save_tensors
 
-        from fbperl.rundir import atomic_write_bytes, atomic_write_json
+        from fbperl.files import atomic_write_bytes, atomic_write_json
 
         directory = Path(directory)
         state = {k: v.detach().cpu().contiguous() for k, v in self.state_dict().items()}
         atomic_write_bytes(directory / MODEL_WEIGHTS, save_tensors(state))
-        atomic_write_json(directory / MODEL_JSON, {"format": 1, "spec": self.spec.to_dict()})
+        atomic_write_json(directory / MODEL_JSON,
+                          {"format": 1, "model_class": self.MODEL_CLASS, "spec": self.spec.to_dict()})
+
+    @classmethod
+    def spec_from_dict(cls, data: dict[str, Any]) -> ModelSpec:
+        """The spec of a model.json (a subclass may upgrade older files)."""
+        return ModelSpec.from_dict(data)
 
     @classmethod
     def load(cls, directory: str | Path, device: str | torch.device = "cpu") -> "FBModel":
@@ -248,13 +253,22 @@ class FBModel(nn.Module):
         directory = Path(directory)
         if not (directory / MODEL_JSON).is_file() or not (directory / MODEL_WEIGHTS).is_file():
             raise CheckpointError(f"{directory} holds no saved model ({MODEL_JSON} + {MODEL_WEIGHTS})")
+        kind = read_model_class(directory)
+        if kind != cls.MODEL_CLASS and cls is not FBModel:  # FBModel reads any model whose networks it has
+            raise CheckpointError(f"{directory} holds a {kind.upper()} model, not a {cls.MODEL_CLASS.upper()} one")
         try:
-            spec = ModelSpec.from_dict(json.loads((directory / MODEL_JSON).read_text())["spec"])
+            spec = cls.spec_from_dict(json.loads((directory / MODEL_JSON).read_text())["spec"])
             model = cls(spec)
             model.load_state_dict(load_file(directory / MODEL_WEIGHTS))
         except Exception as exc:  # safetensors' SafetensorError derives from Exception only
             raise CheckpointError(f"cannot load the model in {directory}: {str(exc).splitlines()[0]}") from None
         return model.to(device).eval()
+
+
+def every_action(obs: torch.Tensor, z: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Each state with each of ``n`` one-hot actions, state-major: row i * n + k is (s_i, e_k, z_i)."""
+    actions = torch.eye(n, device=obs.device).repeat(obs.shape[0], 1)
+    return obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0)
 
 
 def sample_gaussian_z(n: int, z_dim: int, generator: torch.Generator, device: torch.device) -> torch.Tensor:
@@ -282,7 +296,7 @@ def mix_z(gaussian_z: torch.Tensor, backward_z: torch.Tensor, mix_ratio: float, 
     return torch.where(use_backward, backward_z, gaussian_z)
 
 
-def _as_tensor(x, device: torch.device) -> torch.Tensor:
+def as_tensor(x, device: torch.device) -> torch.Tensor:
     if isinstance(x, torch.Tensor):
         return x.to(device)
     return torch.as_tensor(np.asarray(x), dtype=torch.float32, device=device)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Generic, TypeVar
 
 from fbperl.errors import UnknownNameError
@@ -24,9 +24,6 @@ class Registry(Generic[T]):
         self._items[name] = item
         self._help[name] = help
         return item
-
-    def decorator(self, name: str, help: str = "") -> Callable[[T], T]:
-        return lambda item: self.register(name, item, help)
 
     def get(self, name: str) -> T:
         try:

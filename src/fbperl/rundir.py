@@ -1,4 +1,4 @@
-"""Layout of a run directory: the one contract between training, evaluation, report and serve.
+"""The run directory: its layout, and every read and write of its files (no other module opens them by name).
 
 RUN/
   run.json          identity and status (below), rewritten atomically
@@ -18,61 +18,282 @@ signal (SIGTERM / SIGINT that interrupted it, else null), failure (message or nu
 
 from __future__ import annotations
 
+import csv
+import datetime as dt
 import json
-import os
-import tempfile
+import math
+import platform
+import shutil
+import socket
+import subprocess
+import sys
+from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from fbperl.config import Config
+from fbperl.errors import CheckpointError, FbperlError
+from fbperl.files import atomic_write_bytes, atomic_write_json
 
 RUN_JSON = "run.json"
 CONFIG_YAML = "config.yaml"
 ENV_JSON = "env.json"
 METRICS_CSV = "metrics.csv"
 EVAL_CSV = "eval.csv"
+EVALUATIONS_DIR = "evaluations"  # `fbperl eval` output: LABEL_seedK.csv (eval.csv's columns)
 CHECKPOINT_DIR = "checkpoints"
+LATEST = "latest"
+BEST = "best.pt"
 MODEL_DIR = "model"
+MODEL_WEIGHTS = "model.safetensors"  # the two files of a saved inference model (in model/ or anywhere)
+MODEL_JSON = "model.json"
 TB_DIR = "tb"
 
 EVAL_COLUMNS = ["step", "task", "kind", "episode", "return", "success", "distance"]
 GOAL_PREFIX = "goal:"  # eval.csv task of a maze goal from the task's top-left start (the thesis's goal evaluation)
 GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goal from rest at a uniform free position (the playground's case)
+STATUSES = ("running", "interrupted", "finished", "failed", "diverged")
 
 
 def is_goal_task(name: str) -> bool:
     """True for a goal-reaching evaluation entry (``goal:NAME`` or ``goal_anywhere:NAME``), not a reward task."""
     return name.startswith((GOAL_PREFIX, GOAL_ANYWHERE_PREFIX))
-STATUSES = ("running", "interrupted", "finished", "failed", "diverged")
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write to a temp file in the same folder, fsync, then rename over ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+# -- paths ------------------------------------------------------------------------------------------
+def is_run_dir(path: Path) -> bool:
+    return (Path(path) / RUN_JSON).is_file()
+
+
+def checkpoint_name(step: int) -> str:
+    return f"step_{step:012d}.pt"
+
+
+def checkpoint_path(run_dir: Path, step: int) -> Path:
+    return Path(run_dir) / CHECKPOINT_DIR / checkpoint_name(step)
+
+
+def best_checkpoint_path(run_dir: Path) -> Path:
+    return Path(run_dir) / CHECKPOINT_DIR / BEST
+
+
+def step_checkpoints(run_dir: Path) -> list[Path]:
+    """The run's ``step_N.pt`` files, oldest first."""
+    return sorted((Path(run_dir) / CHECKPOINT_DIR).glob("step_*.pt"))
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The newest complete checkpoint (``latest`` pointer, else the highest step file)."""
+    pointer = Path(run_dir) / CHECKPOINT_DIR / LATEST
+    if pointer.is_file():
+        candidate = pointer.parent / pointer.read_text().strip()
+        if candidate.is_file():
+            return candidate
+    files = step_checkpoints(run_dir)
+    return files[-1] if files else None
+
+
+def model_dir(run_dir: Path) -> Path:
+    """The final inference model's folder (exists once the run finished)."""
+    return Path(run_dir) / MODEL_DIR
+
+
+def read_model_class(directory: Path) -> str:
+    """model.json's "model_class" of a saved model ("fb" for files from before it was written)."""
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        return json.loads((Path(directory) / MODEL_JSON).read_text()).get("model_class", "fb")
+    except (OSError, ValueError, AttributeError) as exc:
+        raise CheckpointError(f"cannot load the model in {directory}: {str(exc).splitlines()[0]}") from None
+
+
+def evaluation_csv(run_dir: Path, label: str, seed: int) -> Path:
+    return Path(run_dir) / EVALUATIONS_DIR / f"{label}_seed{seed}.csv"
+
+
+# -- run.json and config.yaml -----------------------------------------------------------------------
+PACKAGES = ("fbperl", "torch", "numpy", "mujoco", "dm-control", "rliable", "ray")
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def git_commit() -> str | None:
+    """Commit of the fbperl source tree, with ``+dirty`` when it has uncommitted changes."""
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                                timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return commit + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance() -> dict[str, Any]:
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {"git_commit": git_commit(), "packages": versions, "python": sys.version.split()[0],
+            "platform": platform.platform(), "host": socket.gethostname(), "command": sys.argv}
+
+
+def prepare_run_dir(out_dir: Path, overwrite: bool) -> None:
+    """Refuse an existing, non-empty run folder unless ``overwrite`` (then clear it)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        if not overwrite:
+            hint = " (it is a run: continue it with `fbperl train --resume`)" if (out_dir / RUN_JSON).is_file() else ""
+            raise FbperlError(f"output folder {out_dir} already exists{hint}; pass --overwrite to replace it")
+        if out_dir.is_dir():
+            shutil.rmtree(out_dir)
+        else:
+            out_dir.unlink()
+
+
+def write_run_files(out_dir: Path, cfg: Config, dataset, verified: bool = True) -> None:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out_dir / CONFIG_YAML, cfg.to_yaml().encode())
+    atomic_write_json(out_dir / ENV_JSON, provenance())
+    atomic_write_json(out_dir / RUN_JSON, {
+        "agent": cfg.agent_name, "label": cfg.train.label, "domain": dataset.domain, "dataset": dataset.name,
+        "dataset_path": str(Path(dataset.path).resolve()), "dataset_checksum": dataset.checksum,
+        "dataset_transitions": cfg.train.dataset_subset or len(dataset), "dataset_verified": verified, "net": cfg.net,
+        "seed": cfg.train.seed, "steps_total": cfg.train.steps, "steps_done": 0, "status": "running",
+        "failure": None, "started": _now(), "updated": _now(),
+    })
+
+
+def read_run_json(run_dir: Path, error: type[FbperlError] = CheckpointError) -> dict[str, Any]:
+    """run.json as a dict; ``error`` with a one-line reason when it is missing or not a JSON object."""
+    path = Path(run_dir) / RUN_JSON
+    if not path.is_file():
+        raise error(f"{run_dir} is not a run directory (no {RUN_JSON})")
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise error(f"corrupt {path}: {exc}") from None
+    if not isinstance(info, dict):
+        raise error(f"corrupt {path}: expected a JSON object")
+    return info
+
+
+def read_run_info(run_dir: Path) -> dict[str, Any] | None:
+    """run.json of a run directory, or None when there is none (or it cannot be read yet)."""
+    try:
+        return read_run_json(run_dir)
+    except CheckpointError:
+        return None
+
+
+def update_run_json(run_dir: Path, **changes: Any) -> None:
+    data = read_run_json(run_dir)
+    data.update(changes, updated=_now())
+    atomic_write_json(Path(run_dir) / RUN_JSON, data)
+
+
+def read_config_data(run_dir: Path, error: type[FbperlError] = CheckpointError) -> dict[str, Any]:
+    """config.yaml as a plain mapping ({} when absent or not a mapping)."""
+    import yaml
+
+    path = Path(run_dir) / CONFIG_YAML
+    if not path.is_file():
+        return {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise error(f"corrupt {path}: {str(exc).splitlines()[0]}") from None
+    return data if isinstance(data, dict) else {}
+
+
+def read_run(run_dir: Path) -> tuple[dict[str, Any], Config]:
+    """run.json and the resolved config of an existing run, with clear errors when unusable."""
+    import yaml
+
+    run_dir = Path(run_dir)
+    if not (run_dir / RUN_JSON).is_file():
+        raise CheckpointError(f"{run_dir} is not a run directory (no {RUN_JSON})")
+    try:
+        info = json.loads((run_dir / RUN_JSON).read_text())
+        cfg = Config.from_dict(yaml.safe_load((run_dir / CONFIG_YAML).read_text()))
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        raise CheckpointError(f"{run_dir}: unreadable run files: {str(exc).splitlines()[0]}") from None
+    return info, cfg
+
+
+# -- metrics.csv and eval.csv ------------------------------------------------------------------------
+class CsvLog:
+    """An append-only CSV (metrics.csv, eval.csv) whose columns are fixed by its first row."""
+
+    def __init__(self, path: Path, columns: list[str] | None = None):
+        self.path = Path(path)
+        self.columns = columns
+        if self.path.is_file() and self.path.stat().st_size:
+            with self.path.open() as fh:
+                self.columns = next(csv.reader(fh))
+
+    def write(self, row: dict[str, Any]) -> None:
+        new = not self.path.is_file() or self.path.stat().st_size == 0
+        if self.columns is None:
+            self.columns = list(row)
+        with self.path.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=self.columns, extrasaction="ignore")
+            if new:
+                writer.writeheader()
+            writer.writerow({k: _format(row.get(k)) for k in self.columns})
             fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    def truncate_after(self, step: int) -> None:
+        """Drop rows with step > ``step``: they were written after the checkpoint we resume from."""
+        if not self.path.is_file():
+            return
+        with self.path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+        if not rows:
+            return
+        header, body = rows[0], rows[1:]
+        keep = [r for r in body if r and int(float(r[0])) <= step]
+        tmp = self.path.with_suffix(".csv.tmp")
+        with tmp.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            writer.writerows(keep)
+        tmp.replace(self.path)
 
 
-def remove_stale_temp_files(folder: Path) -> list[Path]:
-    """Delete the temp files a killed writer left in ``folder`` (``.NAME.*.tmp`` of the atomic writes
-    above, ``NAME.csv.tmp`` of a CSV rewrite); only call it when no writer can be running there."""
-    folder = Path(folder)
-    stale = [p for pattern in (".*.tmp", "*.csv.tmp") for p in folder.glob(pattern) if p.is_file()]
-    for path in stale:
-        path.unlink(missing_ok=True)
-    return stale
+def _format(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else str(value)
+    return value
 
 
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+def metrics_log(run_dir: Path) -> CsvLog:
+    return CsvLog(Path(run_dir) / METRICS_CSV)
 
 
-def read_run_json(run_dir: Path) -> dict[str, Any]:
-    return json.loads((Path(run_dir) / RUN_JSON).read_text())
+def eval_log(run_dir: Path) -> CsvLog:
+    return CsvLog(Path(run_dir) / EVAL_CSV, EVAL_COLUMNS)
+
+
+def eval_rows(step: int, rollouts: dict) -> list[dict[str, Any]]:
+    """eval.csv rows of one evaluation: {task: rollouts with ``.results``} -> one row per episode."""
+    return [{"step": step, "task": task, "kind": r.kind, "episode": r.episode, "return": r.ret,
+             "success": r.success, "distance": r.distance} for task, ro in rollouts.items() for r in ro.results]
+
+
+def write_eval_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """A whole eval.csv-format file at once, atomically (``fbperl eval``'s output)."""
+    import io
+
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=EVAL_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: _format(row.get(k)) for k in EVAL_COLUMNS} for row in rows)
+    atomic_write_bytes(Path(path), buffer.getvalue().encode())

@@ -33,10 +33,6 @@ def record_episode(model, domain: str, task: str, z: torch.Tensor, seed: int, pa
     return path
 
 
-def write_task_videos(model, dataset, domain: str, tasks: list[str], out_dir: Path, seed: int, z_states: int) -> list[Path]:
-    """One video per reward task, z inferred exactly as in evaluation."""
-    from fbperl.evaluate import labelled_indices, reward_task_z
-
-    rows = labelled_indices(dataset, z_states, seed)
-    return [record_episode(model, domain, task, reward_task_z(model, dataset, task, rows), seed,
-                           Path(out_dir) / f"{task}.mp4") for task in tasks if not is_goal_task(task)]
+def write_task_videos(model, domain: str, task_z: dict[str, torch.Tensor], out_dir: Path, seed: int) -> list[Path]:
+    """One video per reward task, with the z evaluation inferred for it ({task: z})."""
+    return [record_episode(model, domain, task, z, seed, Path(out_dir) / f"{task}.mp4") for task, z in task_z.items()]

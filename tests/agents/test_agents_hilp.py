@@ -13,7 +13,7 @@ from fbperl.config import set_key
 from fbperl.errors import FbperlError
 
 TINY = {"batch_size": 64, "preprocessor_hidden_dim": 32, "preprocessor_feature_dim": 16, "f_hidden_dim": 32,
-        "b_hidden_dim": 64, "actor_hidden_dim": 32, "z_dim": 16, "seed": 0}
+        "b_hidden_dim": 64, "hilp_phi_hidden_dim": 64, "actor_hidden_dim": 32, "z_dim": 16, "seed": 0}
 
 
 def _hilp(obs_dim=24, action_dim=6, discrete=False, **overrides) -> HILPAgent:

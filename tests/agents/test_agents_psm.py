@@ -273,7 +273,7 @@ def test_cli_train_eval_and_exact_resume(maze_data, tmp_path):
     """40 updates (release schedule: basis for 10), checkpoints at 20 and 40, evaluated at 40; then the
     run is cut back to its step-20 checkpoint and resumed (without the evaluation, a resumable change):
     the same step-40 state and metrics."""
-    from fbperl.evaluation_run import load_run_model
+    from fbperl.agents import load_run_model
     from fbperl.train import checkpoint as ckpt
 
     run = tmp_path / "run"
@@ -313,7 +313,7 @@ def test_cli_train_eval_and_exact_resume(maze_data, tmp_path):
 def test_thesis_size_sweep_file_expands(tmp_path):
     from pathlib import Path
 
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.sweep import expand, load_sweep
 
     root = Path(__file__).resolve().parents[2]

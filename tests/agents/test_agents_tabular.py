@@ -40,7 +40,6 @@ import numpy as np
 import pytest
 import torch
 
-import fbperl.agents.hilp as hilp_module
 from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z
 from tests.core.test_core_tabular import random_rewards, train_tabular
 
@@ -57,7 +56,8 @@ TOLERANCES = {  # agent -> (max measure error | None, min mean value, min single
     "fbperl+sql": (0.55, 0.6, 0.4),  # err <= 0.444, mean 0.705, min 0.585 (z_dim 16)
     "fbperl+eql": (0.55, 0.6, 0.4),  # err <= 0.385, mean 0.735, min 0.656 (z_dim 16)
 }
-OVERRIDES = {"fbperl+iql": {"z_dim": 16}, "fbperl+sql": {"z_dim": 16}, "fbperl+eql": {"z_dim": 16}}
+OVERRIDES = {"fbperl+iql": {"z_dim": 16}, "fbperl+sql": {"z_dim": 16}, "fbperl+eql": {"z_dim": 16},
+             "hilp": {"hilp_phi_lr_coef": 1.0}}
 DEFAULT_SUITE = ("vcfb", "hilp")
 
 
@@ -76,8 +76,6 @@ def mdp() -> TabularMDP:
 def _train(agent_name: str, mdp: TabularMDP, monkeypatch):
     import tests.core.test_core_tabular as core
 
-    if agent_name == "hilp":
-        monkeypatch.setattr(hilp_module, "PHI_LR_COEF", 1.0)
     monkeypatch.setattr(core, "SETTINGS", {**core.SETTINGS, **OVERRIDES.get(agent_name, {})})
     return train_tabular(agent_name, mdp)
 

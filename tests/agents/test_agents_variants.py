@@ -16,7 +16,8 @@ from fbperl.agents.hilp import HILPAgent, HILPModel
 from fbperl.agents.psm import PSMAgent, PSMModel
 from fbperl.batch import Batch
 from fbperl.cli import main
-from fbperl.config import resolve_config, set_key
+from fbperl.config import set_key
+from fbperl.agents import resolve_config
 from fbperl.errors import CheckpointError, ConfigError
 from fbperl.model import FBModel
 
@@ -25,7 +26,8 @@ SPEC_AGENTS = ["fb", "vcfb", "mcfb", "hilp", "fbperl-light", "fbperl-reg", "fb+f
                "psm"]  # PSM: issue 22 (thesis Table 6.3's baseline)
 AGENT_CLASS = {"hilp": (HILPAgent, HILPModel), "psm": (PSMAgent, PSMModel)}  # every other: (FBAgent, FBModel)
 TINY = {"batch_size": 16, "preprocessor_hidden_dim": 32, "preprocessor_feature_dim": 16, "f_hidden_dim": 32,
-        "b_hidden_dim": 32, "actor_hidden_dim": 32, "o_hidden_dim": 32, "f_heads": 2, "b_heads": 2, "z_dim": 8}
+        "b_hidden_dim": 32, "hilp_phi_hidden_dim": 32, "actor_hidden_dim": 32, "o_hidden_dim": 32, "f_heads": 2,
+        "b_heads": 2, "z_dim": 8}
 
 
 def _tiny_agent(name: str, seed: int = 0):

@@ -16,7 +16,8 @@ import torch
 from fbperl.agents import config_for, make_agent
 from fbperl.agents.fb import compile_mode
 from fbperl.batch import Batch
-from fbperl.config import resolve_config, set_key
+from fbperl.config import set_key
+from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError
 from fbperl.train.setup import configure_torch
 

@@ -6,7 +6,8 @@ import pytest
 import yaml
 
 from fbperl.agents import agent_preset, config_for
-from fbperl.config import Config, resolve_config
+from fbperl.config import Config
+from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError, UnknownNameError
 
 # Thesis Table 5.2 (section 5.4): rows shared by both columns ("Reference" = fb, "Ours" = FB-PERL)

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from fbperl.agents import config_for, make_agent
-from fbperl.config import resolve_config
+from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError
 from fbperl.model import FBModel, ModelSpec
 from fbperl.nets.inputs import ObservationInput, WithInput

@@ -44,7 +44,7 @@ def test_the_maze_cpu_recipe_learns_the_start_room_target(tmp_path):
     """The recipe behind `fbperl demo` (docs/results/maze_recipe.md), on its own data, for 6000 updates:
     `reach_top_left` far above a random policy (0-20) and the final distance well inside the start room.
     Measured: 3 demo seeds at 10k updates gave 944 / 226 / (see the results page); seed 0 at 5k: 530."""
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.data.collect import collect
     from fbperl.data.relabel import relabel
     from fbperl.train import train

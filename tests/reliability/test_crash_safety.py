@@ -151,7 +151,7 @@ def assert_same_as_uninterrupted(run: Path, reference: Path, steps: int) -> None
         if (reference / csv).exists():
             pd.testing.assert_frame_equal(pd.read_csv(reference / csv), pd.read_csv(run / csv))
 
-    from fbperl.evaluation_run import load_run_model
+    from fbperl.agents import load_run_model
 
     model, _, _ = load_run_model(run)
     assert all(torch.isfinite(p).all() for p in model.parameters())

@@ -23,7 +23,8 @@ import yaml
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from fbperl.config import FIELD_SECTION, SECTIONS, Config, resolve_config
+from fbperl.config import FIELD_SECTION, SECTIONS, Config
+from fbperl.agents import resolve_config
 from fbperl.data import Dataset
 from fbperl.data.exorl import import_exorl
 from fbperl.data.format import HEADER_BYTES

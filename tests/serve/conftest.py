@@ -26,7 +26,7 @@ WALKER_TASKS = ["stand", "walk"]
 
 
 def _train(data: Path, run_dir: Path, overrides: list[str]) -> None:
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.train import train
 
     cfg = resolve_config("fbperl-light", overrides=["net=demo", "batch_size=32", "eval_episodes=0",

@@ -307,7 +307,7 @@ def test_not_a_run_folder(tmp_path):
 
 def test_hilp_run_re_infers_the_goal_z_each_step(maze_run, tmp_path):
     """HILP's goal z = φ(g) − φ(s) depends on the state; the served rollout must match evaluation's."""
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.evaluate import rollout
     from fbperl.train import train
 

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from fbperl.cli import main
-from fbperl.config import resolve_config
+from fbperl.agents import resolve_config
 from fbperl.sweep import SweepFileError, expand, load_sweep, parse_sweep
 from fbperl.sweep.grid import parse_size, size_label
 

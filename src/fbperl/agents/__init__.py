@@ -1,5 +1,7 @@
-"""Training agents. ``make_agent(cfg, obs_dim, action_dim)`` builds the one ``cfg.agent_name`` names."""
+"""Training agents: presets (named sets of config keys), ``make_agent`` and model loading."""
 
-from fbperl.agents.registry import AGENTS, agent_names, agent_preset, config_for, make_agent
+from fbperl.agents.build import load_model, load_run_model, make_agent
+from fbperl.agents.presets import AGENTS, agent_names, agent_preset, config_for, domain_defaults, resolve_config
 
-__all__ = ["AGENTS", "agent_names", "agent_preset", "config_for", "make_agent"]
+__all__ = ["AGENTS", "agent_names", "agent_preset", "config_for", "domain_defaults", "load_model",
+           "load_run_model", "make_agent", "resolve_config"]

@@ -20,9 +20,13 @@ Deviation from Jeen et al.'s code, on purpose: their policy half is split betwee
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 
 from fbperl import losses
+from fbperl.config import AgentConfig
+from fbperl.model import every_action
 
 ALPHA_MAX = 1e6  # clamp of the multiplier, as in Jeen et al.'s code
 
@@ -32,31 +36,39 @@ def dual_alpha_loss(log_alpha: torch.Tensor, gap: torch.Tensor, target_gap: floa
     return -log_alpha.exp().clamp(max=ALPHA_MAX) * (gap.detach() - target_gap)
 
 
-def sample_actions(agent, obs: torch.Tensor, z: torch.Tensor, count: int) -> torch.Tensor:
+def sample_actions(actor, obs: torch.Tensor, z: torch.Tensor, count: int, a: AgentConfig,
+                   generator: torch.Generator) -> torch.Tensor:
     """(count, b, dA) continuous actions: count//2 from clip(pi(s, z) + clip(sigma eps, -c, c)), the rest uniform."""
-    a = agent.cfg.agent
-    b, action_dim = obs.shape[0], agent.model.spec.action_dim
+    b = obs.shape[0]
     n_policy = count // 2
     with torch.no_grad():
-        policy = agent.model.actor(obs, z).float().unsqueeze(0).expand(n_policy, b, action_dim)
-        noise = torch.randn(policy.shape, generator=agent.generator, device=obs.device)
+        policy = actor(obs, z).float()
+        policy = policy.unsqueeze(0).expand(n_policy, b, policy.shape[-1])
+        noise = torch.randn(policy.shape, generator=generator, device=obs.device)
         policy = losses.smoothed_target_action(policy, noise, a.policy_noise, a.noise_clip)
-        uniform = torch.rand((count - n_policy, b, action_dim), generator=agent.generator, device=obs.device)
+        uniform = torch.rand((count - n_policy, b, policy.shape[-1]), generator=generator, device=obs.device)
     return torch.cat([policy, 2.0 * uniform - 1.0], 0)
 
 
-def sampled_forward(agent, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-    """F(s_i, a_k, z_i) for the sampled actions (every action if discrete): (heads, K, b, d), online F."""
+def sampled_forward(model, obs: torch.Tensor, z: torch.Tensor, a: AgentConfig, generator: torch.Generator,
+                    autocast=contextlib.nullcontext()) -> torch.Tensor:
+    """F(s_i, a_k, z_i) for the sampled actions (every action if discrete): (heads, K, b, d), online F.
+
+    ``autocast``: the context the agent runs F in (its ``autocast`` switch).
+    """
     b = obs.shape[0]
-    if agent.model.spec.discrete:
-        n = agent.model.spec.action_dim
-        actions = torch.eye(n, device=obs.device).repeat_interleave(b, 0)  # action-major: (n * b, n)
+    if model.spec.discrete:
+        n = model.spec.action_dim
+        obs_rep, actions, z_rep = every_action(obs, z, n)
     else:
-        n = agent.cfg.agent.conservative_actions
-        actions = sample_actions(agent, obs, z, n).reshape(n * b, -1)
-    with agent._autocast():
-        forward = agent.model.forward_map(obs.repeat(n, 1), actions, z.repeat(n, 1))
-    return forward.float().view(forward.shape[0], n, b, -1)
+        n = a.conservative_actions
+        actions = sample_actions(model.actor, obs, z, n, a, generator).reshape(n * b, -1)
+        obs_rep, z_rep = obs.repeat(n, 1), z.repeat(n, 1)  # action-major rows: (a_k, s_i) at k * b + i
+    with autocast:
+        forward = model.forward_map(obs_rep, actions, z_rep).float()
+    if model.spec.discrete:  # every_action's rows are state-major: (s_i, a_k) at i * n + k
+        return forward.view(forward.shape[0], b, n, -1).transpose(1, 2).contiguous()
+    return forward.view(forward.shape[0], n, b, -1)
 
 
 def conservative_gap(conservative: str, sampled: torch.Tensor, forward: torch.Tensor,
@@ -74,24 +86,14 @@ def conservative_gap(conservative: str, sampled: torch.Tensor, forward: torch.Te
     return torch.stack(gaps).sum()
 
 
-def conservative_loss(agent, batch, z: torch.Tensor, forward: torch.Tensor, backward: torch.Tensor,
+def conservative_loss(log_alpha: torch.Tensor, gap: torch.Tensor, sampled: torch.Tensor, z: torch.Tensor,
                       metrics: dict) -> torch.Tensor:
-    """alpha * gap for the FB optimiser; steps the Lagrange multiplier first (dual gradient descent).
+    """alpha * gap, alpha = sg(exp(log_alpha)) clamped at ALPHA_MAX: the term added to the FB loss.
 
-    ``forward`` is F(s_i, a_i, z_i) with dataset actions (heads, b, d), ``backward`` B(s'_j) (b, d);
-    the gradient of the returned term flows into F (and, for MC-FB, into B).
+    The gradient flows into F (and, for MC-FB, into B) through ``gap``; the multiplier is stepped by the
+    agent, before this term, on :func:`dual_alpha_loss`.
     """
-    a = agent.cfg.agent
-    forward, backward = forward.float(), backward.float()
-    sampled = sampled_forward(agent, batch.obs, z)
-    gap = conservative_gap(a.conservative, sampled, forward, backward, z)
-    if agent.log_alpha.requires_grad:
-        alpha_loss = dual_alpha_loss(agent.log_alpha, gap, a.conservative_target_gap)
-        agent.alpha_optimizer.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        agent.alpha_optimizer.step()
-        metrics["conservative_alpha_loss"] = alpha_loss.detach()
-    alpha = agent.log_alpha.detach().exp().clamp(max=ALPHA_MAX)
+    alpha = log_alpha.detach().exp().clamp(max=ALPHA_MAX)
     metrics["conservative_gap"] = gap.detach()
     metrics["conservative_alpha"] = alpha
     metrics["conservative_sampled_q"] = (sampled * z).sum(-1).detach().mean()

@@ -28,39 +28,36 @@ Hyper-parameters (sources: [Z] HILP's zero-shot code hilp_zsrl, ``SFAgentConfig`
 commands; [G] HILP's goal-conditioned code hilp_gcrl/main.py flags; [S] SPEC 3):
   expectile 0.95 [S, G] ([Z]'s ExoRL runs use 0.5 for reward tasks, 0.9 for goal tasks: ``expectile=``);
   value discount = ``discount`` 0.98 [Z hilp_discount; 0.96 in its walker command];
-  phi: Linear-LayerNorm-Tanh 512, Linear-ReLU 512, Linear d (``b_hidden_dim``, ``b_layers``) [Z phi_hidden_dim];
-  phi lr = 5 x ``lr`` [Z lr_coef], phi target Polyak 0.005 [Z, G tau]; critic/actor lr 1e-4 [Z lr];
+  phi: Linear-LayerNorm-Tanh 512, Linear-ReLU 512, Linear d (``hilp_phi_hidden_dim``, ``hilp_phi_layers``)
+  [Z phi_hidden_dim]; phi lr = ``hilp_phi_lr_coef`` 5 x ``lr`` [Z lr_coef], phi target Polyak
+  ``hilp_phi_polyak`` 0.005 [Z, G tau]; critic/actor lr 1e-4 [Z lr];
   critic target Polyak ``polyak`` 0.01 [Z sf_target_tau]; critic = original FB forward map with two heads,
   actor = FB actor, widths 1024 / 512 [Z hidden_dim, feature_dim]; z_dim 50, mix_ratio 0.5 [Z];
   policy noise 0.2 clipped at 0.3 [Z stddev_schedule, stddev_clip]; batch 1024 [Z]; Adam, no scheduler [Z];
-  orthogonal init [Z utils.weight_init]; random-goal probability 0.375 [Z, G p_randomgoal].
+  orthogonal init [Z utils.weight_init]; random-goal probability ``hilp_random_goal`` 0.375 [Z, G p_randomgoal].
 HILP ignores ``autocast`` and ``compile``. Discrete actions are supported (the critic is evaluated
 for every action; the target and the policy take the argmax), which the tabular tests use.
 """
 
 from __future__ import annotations
 
-import copy
-import json
-from pathlib import Path
+from typing import Any
 
 import torch
 from torch import nn
 
 from fbperl import losses
 from fbperl.agents.persistence import NamedStateMixin
+from fbperl.agents.training import frozen_copy, make_optimizer, transition_discount
 from fbperl.batch import Batch
 from fbperl.config import Config
-from fbperl.errors import CheckpointError, FbperlError
-from fbperl.model import (MODEL_JSON, FBModel, ModelSpec, _as_tensor, build_actor, build_forward, mix_z,
+from fbperl.errors import FbperlError
+from fbperl.model import (FBModel, ModelSpec, as_tensor, build_actor, build_forward, every_action, mix_z,
                           sample_gaussian_z)
 from fbperl.nets.init import init_weights
 from fbperl.nets.mlp import mlp, project_to_sphere
 
-PHI_LR_COEF = 5.0
-PHI_POLYAK = 0.005
-P_RANDOM_GOAL = 0.375
-GOAL_REACHED_EPS = 1e-6
+GOAL_REACHED_EPS = 1e-6  # ||s - g|| below this is "goal reached" (reward 0, no bootstrap)
 
 
 def hilbert_value(phi_obs: torch.Tensor, phi_goal: torch.Tensor) -> torch.Tensor:
@@ -89,7 +86,7 @@ def successor_feature_loss(forward: torch.Tensor, target: torch.Tensor) -> torch
 
 
 def build_phi(spec: ModelSpec) -> nn.Module:
-    return mlp(spec.obs_dim, spec.arch.b_hidden_dim, spec.z_dim, spec.arch.b_layers)
+    return mlp(spec.obs_dim, spec.arch.hilp_phi_hidden_dim, spec.z_dim, spec.arch.hilp_phi_layers)
 
 
 class HILPModel(FBModel):
@@ -99,6 +96,7 @@ class HILPModel(FBModel):
     """
 
     goal_z_depends_on_state = True
+    MODEL_CLASS = "hilp"
 
     def __init__(self, spec: ModelSpec):
         nn.Module.__init__(self)
@@ -115,7 +113,7 @@ class HILPModel(FBModel):
         """phi(s): (n, d), in eval mode."""
         was_training = self.phi.training
         self.phi.eval()
-        out = self.phi(_as_tensor(obs, self.device))
+        out = self.phi(as_tensor(obs, self.device))
         self.phi.train(was_training)
         return out
 
@@ -125,7 +123,7 @@ class HILPModel(FBModel):
         if obs is None:
             raise FbperlError("HILP reward inference regresses rewards on phi(s') - phi(s): pass obs=")
         diff = (self.features(next_obs) - self.features(obs)).float()
-        rewards_t = _as_tensor(rewards, self.device).reshape(-1, 1).float()
+        rewards_t = as_tensor(rewards, self.device).reshape(-1, 1).float()
         z = (torch.linalg.pinv(diff) @ rewards_t).squeeze(-1)
         if not torch.isfinite(z).all() or z.norm() == 0:
             return torch.zeros(self.spec.z_dim, device=self.device)
@@ -136,26 +134,19 @@ class HILPModel(FBModel):
         """z_g = sqrt(d) normalise(phi(g) - phi(s)); one (goal, state) or batches of them."""
         if obs is None:
             raise FbperlError("HILP's goal z = phi(g) - phi(s) depends on the current state: pass obs=")
-        goal, state = _as_tensor(goal_obs, self.device), _as_tensor(obs, self.device)
+        goal, state = as_tensor(goal_obs, self.device), as_tensor(obs, self.device)
         single = goal.dim() == 1 and state.dim() == 1
         z = project_to_sphere(self.features(goal.reshape(-1, goal.shape[-1])) -
                               self.features(state.reshape(-1, state.shape[-1])))
         return z[0] if single else z
 
-    def save(self, directory) -> None:
-        """FBModel's files, with ``"model_class": "hilp"`` in model.json so loaders can dispatch."""
-        from fbperl.rundir import atomic_write_json
-
-        super().save(directory)
-        atomic_write_json(Path(directory) / MODEL_JSON,
-                          {"format": 1, "model_class": "hilp", "spec": self.spec.to_dict()})
-
     @classmethod
-    def load(cls, directory, device: str | torch.device = "cpu") -> "HILPModel":
-        path = Path(directory) / MODEL_JSON
-        if path.is_file() and json.loads(path.read_text()).get("model_class") != "hilp":
-            raise CheckpointError(f"{directory} holds an FB model, not a HILP one")
-        return super().load(directory, device=device)
+    def spec_from_dict(cls, data: dict[str, Any]) -> ModelSpec:
+        """Models saved before phi had its own size keys sized it with B's (``b_hidden_dim``, ``b_layers``)."""
+        arch = dict(data["arch"])
+        if "hilp_phi_hidden_dim" not in arch:
+            arch["hilp_phi_hidden_dim"], arch["hilp_phi_layers"] = arch["b_hidden_dim"], arch["b_layers"]
+        return ModelSpec.from_dict({**data, "arch": arch})
 
 
 class HILPAgent(NamedStateMixin):
@@ -175,14 +166,12 @@ class HILPAgent(NamedStateMixin):
             init_weights(self.phi2)
         self.model.to(self.device)
         self.phi2.to(self.device)
-        self.target_phi1, self.target_phi2 = _frozen_copy(self.model.phi), _frozen_copy(self.phi2)
-        self.target_forward = _frozen_copy(self.model.forward_map)
-        opt = torch.optim.AdamW if a.optimizer == "adamw" else torch.optim.Adam
-        extra = {"weight_decay": a.weight_decay} if a.optimizer == "adamw" else {}
+        self.target_phi1, self.target_phi2 = frozen_copy(self.model.phi), frozen_copy(self.phi2)
+        self.target_forward = frozen_copy(self.model.forward_map)
         phi_params = list(self.model.phi.parameters()) + list(self.phi2.parameters())
-        self.phi_optimizer = opt(phi_params, lr=PHI_LR_COEF * a.lr, **extra)
-        self.critic_optimizer = opt(self.model.forward_map.parameters(), lr=a.lr, **extra)
-        self.actor_optimizer = opt(self.model.actor.parameters(), lr=a.lr_actor, **extra) if self.model.actor else None
+        self.phi_optimizer = make_optimizer(a, phi_params, a.hilp_phi_lr_coef * a.lr)
+        self.critic_optimizer = make_optimizer(a, self.model.forward_map.parameters(), a.lr)
+        self.actor_optimizer = make_optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(cfg.train.seed + 1)
         self.step = 0
@@ -207,7 +196,7 @@ class HILPAgent(NamedStateMixin):
         trajectory_goal = batch.next_obs if future is None else future
         b = len(batch)
         perm = torch.randperm(b, generator=self.generator, device=self.device)
-        use_random = torch.rand(b, 1, generator=self.generator, device=self.device) < P_RANDOM_GOAL
+        use_random = torch.rand(b, 1, generator=self.generator, device=self.device) < self.cfg.agent.hilp_random_goal
         return torch.where(use_random, batch.obs[perm], trajectory_goal)
 
     # -- update ---------------------------------------------------------------------------------
@@ -243,18 +232,11 @@ class HILPAgent(NamedStateMixin):
         return {"phi_value_loss": loss.detach(), "phi_v": (0.5 * (v[0] + v[1])).detach().mean(),
                 "phi_advantage": advantage.mean(), "phi_goal_reached": reached.mean()}
 
-    def _discount(self, batch: Batch) -> torch.Tensor:
-        gamma = self.cfg.agent.discount
-        if batch.discount is None:
-            return torch.full((len(batch),), gamma, device=self.device)
-        return gamma * batch.discount.reshape(-1)
-
     def _target_forward(self, next_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """F^-(s', a', z) of the head with the smaller Q (TD3 min), a' smoothed actor action or greedy: (b, d)."""
         if self.model.spec.discrete:
             b, n = next_obs.shape[0], self.model.spec.action_dim
-            actions = torch.eye(n, device=self.device).repeat(b, 1)
-            f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
+            f = self.target_forward(*every_action(next_obs, z, n))
             f = f.view(f.shape[0], b, n, -1)  # (heads, b, n, d)
             q = (f * z[None, :, None, :]).sum(-1)  # (heads, b, n)
             best = q.min(0).values.argmax(-1)  # greedy on the min over heads
@@ -271,7 +253,8 @@ class HILPAgent(NamedStateMixin):
     def _update_critic(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
         with torch.no_grad():
             phi_diff = self.model.phi(batch.next_obs) - self.model.phi(batch.obs)
-            target_f = phi_diff + self._discount(batch)[:, None] * self._target_forward(batch.next_obs, z)
+            discount = transition_discount(batch, self.cfg.agent.discount, self.device)
+            target_f = phi_diff + discount[:, None] * self._target_forward(batch.next_obs, z)
             reward = (phi_diff * z).sum(-1)
         forward = self.model.forward_values(batch.obs, batch.action, z)  # (heads, b, d)
         q = (forward * z).sum(-1)
@@ -293,7 +276,8 @@ class HILPAgent(NamedStateMixin):
     @torch.no_grad()
     def _update_targets(self) -> None:
         pairs = [(self.model.forward_map, self.target_forward, self.cfg.agent.polyak),
-                 (self.model.phi, self.target_phi1, PHI_POLYAK), (self.phi2, self.target_phi2, PHI_POLYAK)]
+                 (self.model.phi, self.target_phi1, self.cfg.agent.hilp_phi_polyak),
+                 (self.phi2, self.target_phi2, self.cfg.agent.hilp_phi_polyak)]
         for online, target, rate in pairs:
             torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), rate)
 
@@ -305,9 +289,3 @@ class HILPAgent(NamedStateMixin):
         """All trainable parameters flattened (for determinism and resume tests)."""
         return torch.cat([p.detach().reshape(-1).cpu() for m in (self.model, self.phi2) for p in m.parameters()])
 
-
-def _frozen_copy(module: nn.Module) -> nn.Module:
-    target = copy.deepcopy(module)
-    for p in target.parameters():
-        p.requires_grad_(False)
-    return target

@@ -66,25 +66,21 @@ state, the task target greedy on the pessimistic Q, no actor. PSM ignores ``comp
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import torch
 from torch import nn
 
 from fbperl import losses
 from fbperl.agents.persistence import NamedStateMixin
 from fbperl.agents import psm_codebook as codebook
-from fbperl.agents.fb import _frozen_copy, _optimizer
+from fbperl.agents.training import frozen_copy, make_optimizer, transition_discount
 from fbperl.batch import Batch
 from fbperl.config import Config
-from fbperl.errors import CheckpointError, ConfigError
-from fbperl.model import MODEL_JSON, FBModel, ModelSpec, sample_training_z
+from fbperl.errors import ConfigError
+from fbperl.model import FBModel, ModelSpec, as_tensor, every_action, sample_training_z
 from fbperl.nets.init import init_weights
 from fbperl.nets.inputs import set_input_statistics, with_input
-from fbperl.nets.mlp import Preprocessor
+from fbperl.nets.mlp import Preprocessor, relu_mlp
 
-MODEL_CLASS = "psm"
 JOINT, BASIS_ONLY, TASK_ONLY = 0, 1, 2
 BASIS_METRICS = ("basis_loss", "basis_off_diag", "basis_diag", "ortho_loss", "phi_norm")
 TASK_METRICS = ("task_loss", "task_off_diag", "task_diag", "fz", "fz_abs_max")
@@ -141,20 +137,12 @@ class CodebookForward(nn.Module):
         super().__init__()
         self.obs_action = Preprocessor(obs_dim + action_dim, preprocessor_hidden_dim, feature_dim)
         self.obs_code = Preprocessor(obs_dim + bits, preprocessor_hidden_dim, feature_dim)
-        self.heads = nn.ModuleList(_head(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads))
+        self.heads = nn.ModuleList(relu_mlp(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
         obs_action, obs_code = torch.cat([obs, action], -1), torch.cat([obs, code], -1)
         features = torch.cat([self.obs_action(obs_action), self.obs_code(obs_code)], -1)
         return torch.stack([head(features) for head in self.heads])
-
-
-def _head(in_dim: int, hidden_dim: int, out_dim: int, hidden_layers: int) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(hidden_layers):
-        layers += [nn.Linear(in_dim if i == 0 else hidden_dim, hidden_dim), nn.ReLU()]
-    layers.append(nn.Linear(hidden_dim if hidden_layers else in_dim, out_dim))
-    return nn.Sequential(*layers)
 
 
 def build_codebook_forward(spec: ModelSpec, bits: int) -> nn.Module:
@@ -170,28 +158,12 @@ class PSMModel(FBModel):
     """PSM's inference model: phi(s) as ``backward_map``, the task head psi(s, a, z) as ``forward_map``
     (Q_z = psi^T z) and the actor pi(s, z). FB's z inference, acting and files, tagged ``"model_class": "psm"``."""
 
+    MODEL_CLASS = "psm"
+
     @torch.no_grad()
     def features(self, obs) -> torch.Tensor:
         """phi(s): (n, d) on the sqrt(d) sphere."""
-        from fbperl.model import _as_tensor
-
-        return self._eval_backward(_as_tensor(obs, self.device))
-
-    def save(self, directory) -> None:
-        from fbperl.rundir import atomic_write_json
-
-        super().save(directory)
-        atomic_write_json(Path(directory) / MODEL_JSON,
-                          {"format": 1, "model_class": MODEL_CLASS, "spec": self.spec.to_dict()})
-
-    @classmethod
-    def load(cls, directory, device: str | torch.device = "cpu") -> "PSMModel":
-        path = Path(directory) / MODEL_JSON
-        if path.is_file():
-            kind = json.loads(path.read_text()).get("model_class", "fb")
-            if kind != MODEL_CLASS:
-                raise CheckpointError(f"{directory} holds a {kind} model, not a PSM one")
-        return super().load(directory, device=device)
+        return self._eval_backward(as_tensor(obs, self.device))
 
 
 # -- agent -------------------------------------------------------------------------------------------
@@ -215,13 +187,13 @@ class PSMAgent(NamedStateMixin):
             set_input_statistics(self.codebook_forward, *obs_stats)
         self.model.to(self.device)
         self.codebook_forward.to(self.device)
-        self.target_codebook = _frozen_copy(self.codebook_forward)
-        self.target_phi = _frozen_copy(self.model.backward_map)
-        self.target_forward = _frozen_copy(self.model.forward_map)
+        self.target_codebook = frozen_copy(self.codebook_forward)
+        self.target_phi = frozen_copy(self.model.backward_map)
+        self.target_forward = frozen_copy(self.model.forward_map)
         basis = list(self.codebook_forward.parameters()) + list(self.model.backward_map.parameters())
-        self.basis_optimizer = _optimizer(a, basis, a.lr)
-        self.task_optimizer = _optimizer(a, self.model.forward_map.parameters(), a.lr)
-        self.actor_optimizer = _optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
+        self.basis_optimizer = make_optimizer(a, basis, a.lr)
+        self.task_optimizer = make_optimizer(a, self.model.forward_map.parameters(), a.lr)
+        self.actor_optimizer = make_optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(cfg.train.seed + 1)
         self.step = 0
@@ -235,7 +207,7 @@ class PSMAgent(NamedStateMixin):
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One update of the stages the schedule runs now; returns named scalar metrics (device tensors)."""
-        stage, discount = self.stage(), self._discount(batch)
+        stage, discount = self.stage(), transition_discount(batch, self.cfg.agent.discount, self.device)
         zero = torch.zeros((), device=self.device)
         metrics = dict.fromkeys(BASIS_METRICS + TASK_METRICS, zero)
         if self.model.actor is not None:
@@ -254,12 +226,6 @@ class PSMAgent(NamedStateMixin):
         metrics["lr"] = torch.tensor(self.task_optimizer.param_groups[0]["lr"])
         self.step += 1
         return metrics
-
-    def _discount(self, batch: Batch) -> torch.Tensor:
-        gamma = self.cfg.agent.discount
-        if batch.discount is None:
-            return torch.full((len(batch),), gamma, device=self.device)
-        return gamma * batch.discount.reshape(-1)
 
     # -- stage 1: the codebook head and phi ---------------------------------------------------------
     def proto_action(self, next_obs: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
@@ -302,8 +268,7 @@ class PSMAgent(NamedStateMixin):
             next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
             return self.target_forward(next_obs, next_action, z)
         b, n = next_obs.shape[0], spec.action_dim
-        actions = torch.eye(n, device=self.device).repeat(b, 1)
-        f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
+        f = self.target_forward(*every_action(next_obs, z, n))
         f = f.view(f.shape[0], b, n, -1)  # (heads, b, n, d)
         best = ensemble_value((f * z[None, :, None, :]).sum(-1), a.psm_actor_pessimism).argmax(-1)
         return f[:, torch.arange(b, device=self.device), best]

@@ -14,7 +14,7 @@ def register(subparsers) -> None:
 
 def agent_rows() -> list[tuple[str, str, str]]:
     """(name, description, source) for every registered agent, in registration order."""
-    from fbperl.agents.registry import AGENTS, agent_names
+    from fbperl.agents import AGENTS, agent_names
 
     return [(name, AGENTS.help(name), AGENTS.get(name).source) for name in agent_names()]
 

@@ -18,7 +18,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fbperl.config import domain_defaults, resolve_config
+    from fbperl.agents import domain_defaults, resolve_config
 
     cfg = resolve_config(args.agent, args.config, args.overrides, domain=args.domain)
     defaults = domain_defaults(args.domain)

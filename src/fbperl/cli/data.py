@@ -51,14 +51,14 @@ def _add_collect(commands) -> None:
 
 
 def _collect(args) -> int:
+    from fbperl.config import split_key_value
     from fbperl.data.collect import collect
 
     options = {}
     for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
+        if (pair := split_key_value(item)) is None:
             raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
-        options[key.strip()] = value.strip()
+        options[pair[0]] = pair[1]
     out = collect(args.domain, args.algo, args.transitions, args.out, seed=args.seed,
                   episode_length=args.episode_length, task=args.task, resume=args.resume,
                   overwrite=args.overwrite, n_envs=args.envs, threads=args.threads, options=options,

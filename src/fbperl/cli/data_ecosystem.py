@@ -59,7 +59,8 @@ def _export_minari(args) -> int:
 def register_reward_options(dataset: Path, options: list[str]) -> list[str]:
     """Register each ``[NAME=]MODULE:FUNCTION`` of ``--reward`` for the dataset's domain; returns the task names."""
     from fbperl.data.dataset import read_meta
-    from fbperl.envs.reward_functions import load_callable, register_reward
+    from fbperl.envs.domains import register_reward
+    from fbperl.envs.reward_functions import load_callable
 
     domain = read_meta(Path(dataset))["domain"]
     names = []

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from fbperl.config import split_key_value
 from fbperl.errors import ConfigError, Interrupted
 
 DESCRIPTION = (
@@ -119,8 +120,7 @@ def _status(args: argparse.Namespace) -> int:
 def _dataset_paths(items: list[str]) -> dict[str, str]:
     paths = {}
     for item in items:
-        name, sep, path = item.partition("=")
-        if not sep or not name.strip() or not path.strip():
+        if (pair := split_key_value(item)) is None or not pair[1]:
             raise ConfigError(f"--dataset {item!r}: expected NAME=PATH")
-        paths[name.strip()] = path.strip()
+        paths[pair[0]] = pair[1]
     return paths

@@ -38,7 +38,7 @@ def register(subparsers) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.errors import ConfigError, DivergenceError
     from fbperl.train import resume, train
 
@@ -77,7 +77,7 @@ def _print_scores(header: str, scores: dict[str, float]) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    from fbperl.evaluation_run import evaluate_run
+    from fbperl.evaluate import evaluate_run
 
     path, scores = evaluate_run(Path(args.run), tasks=args.tasks, episodes=args.episodes,
                                 checkpoint=args.checkpoint, seed=args.seed,

@@ -26,11 +26,9 @@ def maze_coverage(positions: np.ndarray, bins: int = 20) -> float:
 
 def plot_coverage(datasets: dict[str, np.ndarray], out: str | Path, bins: int = 20, title: str | None = None) -> Path:
     """One log-count heat map per labelled position array, coverage fraction in each title; saves a PNG/PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+
+    from fbperl.figures import plt, save_figure
 
     out = Path(out)
     fig, axes = plt.subplots(1, len(datasets), figsize=(3.6 * len(datasets), 3.6), squeeze=False)
@@ -45,10 +43,7 @@ def plot_coverage(datasets: dict[str, np.ndarray], out: str | Path, bins: int = 
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, formats=(out.suffix[1:] or "png",), dpi=120, tight=False)[0]
 
 
 def _draw_walls(ax) -> None:

@@ -17,7 +17,6 @@ so it identifies the numbers, not how the header happened to be padded.
 from __future__ import annotations
 
 import hashlib
-import os
 import platform
 import sys
 from datetime import datetime, timezone
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fbperl.errors import DatasetError
+from fbperl.files import atomic_write_chunks
 
 FORMAT_NAME = "fbperl-dataset"
 FORMAT_VERSION = 1
@@ -149,6 +149,17 @@ def hash_file_data(path: Path, dtype: np.dtype | None = None, *, finite: bool = 
     return digest.hexdigest(), all_finite
 
 
+def count_label(count: int, zero: str) -> str:
+    """A transition count as people write it: 10000000 -> '10M', 100000 -> '100k', 2500 -> '2.5k', 999 -> '999';
+    ``zero`` for 0 (and below)."""
+    if count <= 0:
+        return zero
+    for unit, scale in (("M", 1_000_000), ("k", 1_000)):
+        if count >= scale:
+            return f"{count / scale:g}{unit}"
+    return str(count)
+
+
 def hash_array(array: np.ndarray) -> str:
     """sha256 of an in-memory array's C-order bytes (same definition as ``hash_file_data``)."""
     return hashlib.sha256(np.ascontiguousarray(array).data).hexdigest()
@@ -156,19 +167,8 @@ def hash_array(array: np.ndarray) -> str:
 
 def write_npy(path: Path, array: np.ndarray) -> str:
     """Write ``array`` atomically as ``.npy`` (temp file + fsync + rename); return its checksum."""
-    path = Path(path)
     array = np.ascontiguousarray(array)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(npy_header(array.dtype, array.shape))
-            fh.write(array.data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write_chunks(path, (npy_header(array.dtype, array.shape), array.data))
     return hash_array(array)
 
 

@@ -20,7 +20,7 @@ from fbperl.data.dataset import Dataset, check_task_names
 from fbperl.data.format import META_JSON, dataset_checksum, now_iso, reward_array_name, software_versions, write_npy
 from fbperl.data.progress import progress_bar
 from fbperl.errors import DatasetError
-from fbperl.rundir import atomic_write_json
+from fbperl.files import atomic_write_json
 
 SMALL_DATASET = 50_000  # below this many rows a process pool costs more than it saves
 _WORKER_DATASETS: dict[tuple[str, str], Dataset] = {}

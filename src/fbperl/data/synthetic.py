@@ -18,7 +18,7 @@ from fbperl.data.format import (
     npy_header,
     software_versions,
 )
-from fbperl.rundir import atomic_write_json
+from fbperl.files import atomic_write_json
 
 
 def record_episode(domain: str, task: str | None = None, steps: int = 50, seed: int = 0,

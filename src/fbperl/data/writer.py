@@ -30,7 +30,7 @@ from fbperl.data.format import (
     software_versions,
 )
 from fbperl.errors import DatasetError
-from fbperl.rundir import atomic_write_json, remove_stale_temp_files
+from fbperl.files import atomic_write_json, remove_stale_temp_files
 
 PROGRESS_JSON = "progress.json"
 

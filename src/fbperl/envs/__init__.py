@@ -13,7 +13,7 @@ import importlib
 import sys
 from typing import TYPE_CHECKING
 
-from fbperl.envs.registry import DomainSpec, domain_spec, list_domains, list_tasks
+from fbperl.envs.domains import DomainSpec, domain_spec, list_domains, list_tasks
 from fbperl.envs.render import choose_default_gl_backend
 
 choose_default_gl_backend()
@@ -30,8 +30,8 @@ _LAZY = {
     # Gymnasium in both directions and rewards as code (issue 20)
     "gymnasium_env": "fbperl.envs.as_gymnasium",
     "register_gymnasium_envs": "fbperl.envs.as_gymnasium",
-    "register_reward": "fbperl.envs.reward_functions",
-    "register_gymnasium_domain": "fbperl.envs.gymnasium_domain",
+    "register_reward": "fbperl.envs.domains",
+    "register_gymnasium_domain": "fbperl.envs.domains",
 }
 
 if "gymnasium" in sys.modules:  # Gymnasium 1.x convention: `import gymnasium, fbperl.envs` registers fbperl/* ids

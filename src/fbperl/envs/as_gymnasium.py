@@ -26,7 +26,7 @@ from fbperl.errors import require
 gymnasium = require("gymnasium", "gymnasium", "fbperl's Gymnasium environments")
 
 # isort: split
-from fbperl.envs.registry import domain_spec, list_domains, resolve_task  # noqa: E402
+from fbperl.envs.domains import domain_spec, list_domains, resolve_task  # noqa: E402
 
 NAMESPACE = "fbperl"
 VERSION = 0

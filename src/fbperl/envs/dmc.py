@@ -19,7 +19,8 @@ import numpy as np
 from dm_control import mujoco
 from dm_control.rl import control
 
-from fbperl.envs.registry import domain_spec, resolve_task, task_builder
+from fbperl.envs.base import SingleEnv
+from fbperl.envs.domains import domain_spec, resolve_task, task_builder
 from fbperl.envs.render import render_physics
 from fbperl.errors import EnvironmentError_, FbperlError
 
@@ -29,7 +30,7 @@ def flatten_observation(observation: dict) -> np.ndarray:
     return np.concatenate([np.asarray(value).ravel() for value in observation.values()]).astype(np.float32)
 
 
-class DmcEnv:
+class DmcEnv(SingleEnv):
     """A seeded episode of `domain`/`task`: reset() -> obs, step(a) -> (obs, reward, done)."""
 
     def __init__(self, domain: str, task: str | None = None, seed: int = 0):
@@ -183,14 +184,6 @@ class DmcEnv:
         if getattr(self._physics, "_contexts", None):
             self._physics._free_rendering_contexts()
 
-    def __enter__(self) -> "DmcEnv":
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self.close()
-
-    def __repr__(self) -> str:
-        return f"DmcEnv({self.domain!r}, {self.task!r}, seed={self.seed})"
 
 
 def make_env(domain: str, task: str | None = None, seed: int = 0) -> DmcEnv:

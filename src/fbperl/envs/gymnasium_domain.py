@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from fbperl.envs.base import SingleEnv
 from fbperl.errors import EnvironmentError_, FbperlError, UnsupportedSpaceError, require
 
 PREFIX = "gymnasium:"
@@ -133,16 +134,17 @@ _CODECS: dict[str, ActionCodec] = {}
 def action_codec(domain: str) -> ActionCodec:
     """The action codec of a registered Gymnasium domain."""
     if domain not in _CODECS:
-        from fbperl.envs.registry import domain_spec
-
-        domain_spec(domain)  # registers it
+        gymnasium_domain_fields(domain)
     return _CODECS[domain]
 
 
-def gymnasium_domain_spec(domain: str):
-    """Build the environment once and read its spaces into a DomainSpec (and remember its action codec)."""
-    from fbperl.envs.registry import DomainSpec
+_FIELDS: dict[str, dict] = {}
 
+
+def gymnasium_domain_fields(domain: str) -> dict:
+    """The DomainSpec fields of ``gymnasium:ID``, read from its spaces once (and its action codec remembered)."""
+    if domain in _FIELDS:
+        return dict(_FIELDS[domain])
     env_id = gymnasium_id(domain)
     if not env_id:
         raise FbperlError(f"domain {domain!r}: name a Gymnasium id after 'gymnasium:', e.g. gymnasium:Pendulum-v1")
@@ -154,27 +156,13 @@ def gymnasium_domain_spec(domain: str):
     finally:
         env.close()
     _CODECS[domain] = codec
-    return DomainSpec(domain, obs_dim=obs_dim, action_dim=codec.size, physics_dim=0, tasks=(ENV_TASK,),
-                      default_task=ENV_TASK, episode_length=int(limit or DEFAULT_EPISODE_LENGTH),
-                      discrete=codec.discrete, env_factory=ENV_FACTORY)
+    _FIELDS[domain] = dict(name=domain, obs_dim=obs_dim, action_dim=codec.size, physics_dim=0, tasks=(ENV_TASK,),
+                           default_task=ENV_TASK, episode_length=int(limit or DEFAULT_EPISODE_LENGTH),
+                           discrete=codec.discrete, env_factory=ENV_FACTORY)
+    return dict(_FIELDS[domain])
 
 
-def register_gymnasium_domain(env_id: str, tasks: dict | None = None) -> str:
-    """The domain ``gymnasium:env_id``, checked now, with ``tasks`` {name: reward function or "module:function"}.
-
-    Returns the domain name, which every fbperl function and command takes.
-    """
-    from fbperl.envs.registry import domain_spec
-    from fbperl.envs.reward_functions import register_reward
-
-    domain = PREFIX + env_id
-    domain_spec(domain)
-    for name, function in (tasks or {}).items():
-        register_reward(domain, name, function)
-    return domain
-
-
-class GymnasiumDomainEnv:
+class GymnasiumDomainEnv(SingleEnv):
     """fbperl's environment interface over ``gymnasium.make(id)``: reset() -> obs, step(a) -> (obs, r, done).
 
     The first reset seeds the environment with ``seed``; later resets continue its random stream, so
@@ -184,14 +172,12 @@ class GymnasiumDomainEnv:
     """
 
     def __init__(self, domain: str, task: str | None = None, seed: int = 0):
-        from fbperl.envs.registry import domain_spec, resolve_task
-
-        spec = domain_spec(domain)
-        self.domain, self.task, self.seed = domain, resolve_task(domain, task), seed
+        spec = gymnasium_domain_fields(domain)
+        self.domain, self.task, self.seed = domain, ENV_TASK if task is None else task, seed
         if self.task != ENV_TASK:
             raise FbperlError(f"{domain}: task {self.task!r} is a reward function; build it with make_env")
-        self.obs_dim, self.action_dim, self.physics_dim = spec.obs_dim, spec.action_dim, 0
-        self.episode_length = spec.episode_length
+        self.obs_dim, self.action_dim, self.physics_dim = spec["obs_dim"], spec["action_dim"], 0
+        self.episode_length = spec["episode_length"]
         self.codec = action_codec(domain)
         self._env = make_gymnasium_env(gymnasium_id(domain))
         self._seeded = False
@@ -268,12 +254,3 @@ class GymnasiumDomainEnv:
 
     def close(self) -> None:
         self._env.close()
-
-    def __enter__(self) -> "GymnasiumDomainEnv":
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self.close()
-
-    def __repr__(self) -> str:
-        return f"GymnasiumDomainEnv({self.domain!r}, {self.task!r}, seed={self.seed})"

@@ -23,7 +23,7 @@ from dm_control import mujoco
 from dm_control.suite import base, common
 from dm_control.utils import rewards
 
-from fbperl.envs.registry import TaskBuild
+from fbperl.envs.domains import TaskBuild
 
 ASSET_PATH = Path(__file__).parent / "assets" / "point_mass_maze.xml"
 

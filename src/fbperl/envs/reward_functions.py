@@ -3,7 +3,7 @@
     def swing_up(obs, action, next_obs):           # batches: (n, obs_dim), (n, ...), (n, obs_dim) -> (n,)
         return next_obs[:, 0]                      # Pendulum-v1: cos(theta), 1 when upright
 
-    register_reward("gymnasium:Pendulum-v1", "swing_up", swing_up)        # or "mypkg.rewards:swing_up"
+    fbperl.envs.register_reward("gymnasium:Pendulum-v1", "swing_up", swing_up)   # or "mypkg.rewards:swing_up"
 
 A function task can be added to any domain. Relabelling calls the function on chunks of stored
 transitions; evaluation calls it on each step of the environment (batches of one), so one function
@@ -119,25 +119,18 @@ class RewardFunction:
         return rewards.astype(np.float32)
 
 
-# domain -> task -> function; filled by register_reward and by datasets that record function tasks
+# domain -> task -> function; filled by add_reward (register_reward) and by datasets that record function tasks
 _FUNCTION_TASKS: dict[str, dict[str, RewardFunction]] = {}
 
 
-def register_reward(domain: str, task: str, function: RewardCallable | str, *, replace: bool = True,
-                    check_domain: bool = True) -> RewardFunction:
-    """Add task ``task`` to ``domain`` with reward ``function`` (a callable or ``"module:function"``).
+def add_reward(domain: str, task: str, function: RewardCallable | str, *, replace: bool = True) -> RewardFunction:
+    """Store task ``task`` of ``domain`` with reward ``function`` (a callable or ``"module:function"``).
 
-    ``check_domain``: the domain must exist and the name must not shadow one of its own tasks.
-    ``replace=False`` keeps an existing registration (how datasets re-register recorded tasks).
+    The domain itself is not checked here: :func:`fbperl.envs.register_reward` (in fbperl.envs.domains)
+    does that first. ``replace=False`` keeps an existing registration (how datasets re-register tasks).
     """
     if not isinstance(task, str) or not task or not task.replace("_", "").replace("-", "").isalnum():
         raise ConfigError(f"reward task name {task!r}: use letters, digits, '_' and '-' only")
-    if check_domain:
-        from fbperl.envs.registry import domain_spec
-
-        if task in domain_spec(domain).tasks:
-            raise ConfigError(f"task {task!r} is already a task of {domain}; name yours differently "
-                              f"(--reward NAME=MODULE:FUNCTION)")
     tasks = _FUNCTION_TASKS.setdefault(domain, {})
     if task in tasks and not replace:
         return tasks[task]
@@ -150,11 +143,6 @@ def register_reward(domain: str, task: str, function: RewardCallable | str, *, r
                           f"got {type(function).__name__}")
     tasks[task] = entry
     return entry
-
-
-def unregister_reward(domain: str, task: str) -> None:
-    """Forget a function task (tests, notebooks)."""
-    _FUNCTION_TASKS.get(domain, {}).pop(task, None)
 
 
 def function_tasks(domain: str) -> list[str]:
@@ -173,7 +161,7 @@ def register_recorded_tasks(domain: str, tasks: dict) -> None:
         path = info.get("function") if isinstance(info, dict) else None
         if isinstance(path, str) and path:
             try:
-                register_reward(domain, task, path, replace=False, check_domain=False)
+                add_reward(domain, task, path, replace=False)
             except ConfigError:
                 continue  # a hand-edited name: the column stays readable, the task is just not known
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fbperl.envs.registry import domain_spec, resolve_task
+from fbperl.envs.domains import domain_spec, resolve_task
 from fbperl.errors import EnvironmentError_, FbperlError
 
 _JOIN_TIMEOUT_S = 5.0

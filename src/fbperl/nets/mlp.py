@@ -50,7 +50,7 @@ class ForwardMLP(nn.Module):
         self.obs_action = Preprocessor(obs_dim + action_dim, preprocessor_hidden_dim, feature_dim)
         self.obs_z = Preprocessor(obs_dim + z_dim, preprocessor_hidden_dim, feature_dim)
         self.heads = nn.ModuleList(
-            _relu_mlp(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads)
+            relu_mlp(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads)
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
@@ -58,7 +58,8 @@ class ForwardMLP(nn.Module):
         return torch.stack([head(features) for head in self.heads])
 
 
-def _relu_mlp(in_dim: int, hidden_dim: int, out_dim: int, hidden_layers: int) -> nn.Sequential:
+def relu_mlp(in_dim: int, hidden_dim: int, out_dim: int, hidden_layers: int) -> nn.Sequential:
+    """``hidden_layers`` x (Linear, ReLU), then Linear to ``out_dim``: the original FB's F heads."""
     layers: list[nn.Module] = []
     for i in range(hidden_layers):
         layers += [nn.Linear(in_dim if i == 0 else hidden_dim, hidden_dim), nn.ReLU()]

@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from fbperl.data.format import count_label
 from fbperl.errors import FbperlError
-from fbperl.rundir import CONFIG_YAML, EVAL_CSV, EVAL_COLUMNS, RUN_JSON
+from fbperl.rundir import EVAL_CSV, EVAL_COLUMNS, RUN_JSON, is_run_dir, read_config_data, read_run_json
 
 REQUIRED_RUN_KEYS = ("agent", "domain", "seed")
 REQUIRED_EVAL_COLUMNS = ("step", "task", "kind", "episode", "return")
@@ -82,12 +81,7 @@ class Run:
 
 def transitions_label(transitions: int) -> str:
     """10000000 -> '10M', 100000 -> '100k', 8928000 -> '8.928M', 0 -> 'unknown-size'."""
-    if transitions <= 0:
-        return "unknown-size"
-    for unit, scale in (("M", 1_000_000), ("k", 1_000)):
-        if transitions >= scale:
-            return f"{transitions / scale:g}{unit}"
-    return str(transitions)
+    return count_label(transitions, "unknown-size")
 
 
 def find_run_dirs(paths: list[str | Path]) -> list[Path]:
@@ -97,7 +91,7 @@ def find_run_dirs(paths: list[str | Path]) -> list[Path]:
         path = Path(raw)
         if not path.exists():
             raise ReportInputError(f"no such run or folder: {path}")
-        if (path / RUN_JSON).is_file():
+        if is_run_dir(path):
             found.add(path.resolve())
             continue
         if path.is_file():
@@ -114,8 +108,11 @@ def load_runs(paths: list[str | Path]) -> list[Run]:
 
 
 def load_run(run_dir: Path) -> Run:
-    info = _read_run_json(run_dir / RUN_JSON)
-    config = _read_config(run_dir / CONFIG_YAML)
+    info = read_run_json(run_dir, ReportInputError)
+    missing = [k for k in REQUIRED_RUN_KEYS if k not in info]
+    if missing:
+        raise ReportInputError(f"corrupt {run_dir / RUN_JSON}: missing key(s) {', '.join(missing)}")
+    config = read_config_data(run_dir, ReportInputError)
     transitions = _effective_transitions(info, config)
     dataset_name = str(info.get("dataset") or Path(str(info.get("dataset_path") or "unknown")).name)
     label = str(info.get("label") or "")
@@ -183,29 +180,6 @@ def _parse_number(text: str, path: Path, line: int, column: str, kind: type) -> 
     if kind is float and not math.isfinite(value):
         raise ReportInputError(f"corrupt {path} line {line}: {column} is {text}")
     return value
-
-
-def _read_run_json(path: Path) -> dict[str, Any]:
-    try:
-        info = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReportInputError(f"corrupt {path}: {exc}") from None
-    if not isinstance(info, dict):
-        raise ReportInputError(f"corrupt {path}: expected a JSON object")
-    missing = [k for k in REQUIRED_RUN_KEYS if k not in info]
-    if missing:
-        raise ReportInputError(f"corrupt {path}: missing key(s) {', '.join(missing)}")
-    return info
-
-
-def _read_config(path: Path) -> dict[str, Any]:
-    if not path.is_file():
-        return {}
-    try:
-        config = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ReportInputError(f"corrupt {path}: {str(exc).splitlines()[0]}") from None
-    return config if isinstance(config, dict) else {}
 
 
 def _effective_transitions(info: dict[str, Any], config: dict[str, Any]) -> int:

@@ -13,7 +13,7 @@ from fbperl.report.render import Table, to_markdown
 @dataclass(frozen=True)
 class Heading:
     text: str
-    level: int = 2
+    level: int = 2  # 2 is "##"
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Bullets:
 @dataclass(frozen=True)
 class TableBlock:
     table: Table
-    level: int = 4
+    level: int = 4  # of the heading the table gets
 
 
 @dataclass(frozen=True)

@@ -6,25 +6,19 @@ Performance profile: F(τ) = (1/NM) Σ_{n,m} 1[x_{n,m} > τ] over the runs × ta
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-import matplotlib
 import numpy as np
+from rliable import plot_utils
 
-if "matplotlib.pyplot" not in sys.modules:  # headless by default; respect a backend the caller already chose
-    matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from rliable import plot_utils  # noqa: E402
+from fbperl.figures import plt, save_figure
+from fbperl.report.collect import transitions_label
+from fbperl.report.groups import VARIANT_SHORT, VARIANTS
+from fbperl.report.render import safe_file_stem
+from fbperl.report.sorting import ordered_arms
+from fbperl.report.stats import DEFAULT_REPS, mean_curve_band, performance_profiles
+from fbperl.report.summary import GroupResult, arm_label
 
-from fbperl.report.collect import transitions_label  # noqa: E402
-from fbperl.report.groups import VARIANT_SHORT, VARIANTS  # noqa: E402
-from fbperl.report.render import safe_file_stem  # noqa: E402
-from fbperl.report.sorting import ordered_arms  # noqa: E402
-from fbperl.report.stats import DEFAULT_REPS, mean_curve_band, performance_profiles  # noqa: E402
-from fbperl.report.summary import GroupResult, arm_label  # noqa: E402
-
-FIGURE_FORMATS = ("png", "pdf")
 MAX_RETURN = 1000.0  # dm_control episode returns lie in [0, 1000]
 
 
@@ -153,14 +147,3 @@ def _task_average_curve(pieces: dict[str, tuple[np.ndarray, np.ndarray]], n_runs
     ]
     return np.array(common, dtype=int), (np.stack(columns, axis=1) if columns else np.empty((n_runs, 0)))
 
-
-def save_figure(fig, stem: Path) -> list[Path]:
-    """Save ``stem``.png (150 dpi) and ``stem``.pdf, then close the figure."""
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for fmt in FIGURE_FORMATS:
-        path = stem.with_suffix(f".{fmt}")
-        fig.savefig(path, dpi=150, bbox_inches="tight")
-        paths.append(path)
-    plt.close(fig)
-    return paths

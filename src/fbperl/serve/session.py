@@ -19,7 +19,7 @@ from typing import Any
 import torch
 
 from fbperl.errors import CheckpointError, DatasetError, FbperlError
-from fbperl.rundir import EVAL_CSV
+from fbperl.rundir import EVAL_CSV, RUN_JSON, is_run_dir
 
 log = logging.getLogger("fbperl.serve")
 
@@ -49,7 +49,7 @@ class RunSession:
     def load(cls, run_dir: str | Path, device: str = "cpu", verify: bool = True) -> "RunSession":
         """Load the run's inference model and infer every relabelled task's z once (from a dataset whose
         checksums are verified first unless ``verify=False``; a mismatch leaves reward tasks unavailable)."""
-        from fbperl.evaluation_run import load_run_model
+        from fbperl.agents import load_run_model
 
         run_dir = Path(run_dir)
         if not run_dir.is_dir():
@@ -188,6 +188,6 @@ def check_run_dir(run_dir: str | Path) -> Path:
     run_dir = Path(run_dir)
     if not run_dir.exists():
         raise FbperlError(f"run folder {run_dir} does not exist")
-    if not (run_dir / "run.json").is_file():
-        raise CheckpointError(f"{run_dir} is not a run directory (no run.json)")
+    if not is_run_dir(run_dir):
+        raise CheckpointError(f"{run_dir} is not a run directory (no {RUN_JSON})")
     return run_dir

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fbperl.data.format import count_label
 from fbperl.errors import ConfigError, FbperlError
 
 FULL_SIZE_NAMES = ("full", "all")
@@ -89,12 +90,7 @@ class SweepGrid:
 # ----------------------------------------------------------------------------- sizes and names
 def size_label(size: int) -> str:
     """0 -> 'full', 100000 -> '100k', 10000000 -> '10M', 2500 -> '2.5k', 999 -> '999'."""
-    if size <= 0:
-        return "full"
-    for unit, scale in (("M", 1_000_000), ("k", 1_000)):
-        if size >= scale:
-            return f"{size / scale:g}{unit}"
-    return str(size)
+    return count_label(size, "full")
 
 
 def parse_size(value: Any, where: str) -> int:
@@ -163,7 +159,7 @@ def expand(grid: SweepGrid, sweep_dir: str | Path, *, data_root: str | Path | No
 
 def validate_specs(grid: SweepGrid, specs: list[RunSpec]) -> None:
     """Resolve each (agent, domain)'s config one override set at a time, so an error names its key."""
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.envs import domain_spec
 
     for domain in grid.domains:

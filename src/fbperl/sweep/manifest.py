@@ -26,7 +26,8 @@ from typing import Any
 import psutil
 
 from fbperl.errors import FbperlError
-from fbperl.rundir import CHECKPOINT_DIR, RUN_JSON, atomic_write_json
+from fbperl.files import atomic_write_json
+from fbperl.rundir import latest_checkpoint
 from fbperl.sweep.grid import RunSpec, SweepGrid
 
 SWEEP_JSON = "sweep.json"
@@ -52,29 +53,14 @@ def flat_name(name: str) -> str:
 
 
 # ----------------------------------------------------------------------------- run directories
-def read_run_info(run_dir: Path) -> dict[str, Any] | None:
-    """run.json of a run directory, or None when there is none (or it cannot be read yet)."""
-    try:
-        info = json.loads((Path(run_dir) / RUN_JSON).read_text())
-    except (OSError, ValueError):
-        return None
-    return info if isinstance(info, dict) else None
-
-
 def checkpoint_step(run_dir: Path) -> int | None:
     """The step of the checkpoint ``resume`` would continue from, or None when there is none.
 
     Read from the checkpoint's name (``latest`` pointer, else the highest ``step_N.pt``): run.json
     may lag behind it when the worker died between writing the two.
     """
-    folder = Path(run_dir) / CHECKPOINT_DIR
-    if not folder.is_dir():
-        return None
-    try:
-        names = [(folder / "latest").read_text().strip()]
-    except OSError:
-        names = sorted(p.name for p in folder.glob("step_*.pt"))[-1:]
-    match = _STEP_FILE.match(names[0]) if names else None
+    path = latest_checkpoint(run_dir)
+    match = _STEP_FILE.match(path.name) if path is not None else None
     return int(match.group(1)) if match else None
 
 

@@ -23,7 +23,8 @@ from fbperl.errors import ConfigError, Interrupted, require
 from fbperl.sweep import backends
 from fbperl.sweep.datasets import prepare_datasets
 from fbperl.sweep.grid import RunSpec, SweepGrid, expand
-from fbperl.sweep.manifest import Manifest, checkpoint_step, is_finished, read_run_info
+from fbperl.rundir import read_run_info
+from fbperl.sweep.manifest import Manifest, checkpoint_step, is_finished
 from fbperl.sweep.sweepfile import load_sweep
 
 log = logging.getLogger(__name__)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fbperl.sweep.manifest import Manifest, checkpoint_step, is_finished, read_attempts, read_run_info
+from fbperl.rundir import read_run_info
+from fbperl.sweep.manifest import Manifest, checkpoint_step, is_finished, read_attempts
 
 DISPLAY_STATES = ("done", "running", "interrupted", "failed", "diverged", "pending")
 

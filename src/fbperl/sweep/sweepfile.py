@@ -33,6 +33,7 @@ from typing import Any
 
 import yaml
 
+from fbperl.config import split_key_value
 from fbperl.sweep.grid import DatasetEntry, SweepFileError, SweepGrid, parse_size
 
 TOP_LEVEL_KEYS = ("name", "description", "agents", "domains", "datasets", "sizes", "seeds", "overrides",
@@ -227,10 +228,9 @@ def _overrides(value: Any, where: str) -> list[str]:
     elif isinstance(value, list):
         pairs = []
         for item in value:
-            key, sep, text = str(item).partition("=")
-            if not isinstance(item, str) or not sep or not key.strip():
+            if not isinstance(item, str) or (pair := split_key_value(item)) is None:
                 raise SweepFileError(f"{where}: {item!r} is not of the form key=value")
-            pairs.append((key.strip(), text.strip()))
+            pairs.append(pair)
     else:
         raise SweepFileError(f"{where}: expected a mapping of config keys to values or a list of key=value")
     for key, item in pairs:

@@ -18,7 +18,8 @@ from typing import Any
 
 from fbperl.errors import DivergenceError, FbperlError, Interrupted
 from fbperl.sweep.grid import RunSpec
-from fbperl.sweep.manifest import has_checkpoint, is_finished, read_run_info, record_attempt
+from fbperl.rundir import read_run_info
+from fbperl.sweep.manifest import has_checkpoint, is_finished, record_attempt
 
 
 class Preempted(Exception):
@@ -72,7 +73,7 @@ def execute_run(spec: dict[str, Any], sweep_dir: str, runtime_overrides: list[st
         if action == "resume":
             outcome = resume_fn(run_dir, progress=progress)
         else:
-            from fbperl.config import resolve_config
+            from fbperl.agents import resolve_config
 
             cfg = resolve_config(run.agent, overrides=list(runtime_overrides or []) + run.config_overrides(),
                                  domain=run.domain)

@@ -1,6 +1,6 @@
 """Training runs: ``train`` starts one, ``resume`` continues one exactly where it stopped.
 
-    from fbperl.config import resolve_config
+    from fbperl.agents import resolve_config
     from fbperl.train import train
     result = train(resolve_config("fbperl-light", overrides=["net=small"]), "data/maze-rnd", "runs/maze")
 """
@@ -11,7 +11,7 @@ from logging import getLogger  # not `import logging`: the submodule fbperl.trai
 from pathlib import Path
 
 from fbperl.config import Config, validate, validate_for_device
-from fbperl.errors import CheckpointError, FbperlError
+from fbperl.errors import CheckpointError, FbperlError, require
 from fbperl.train.trainer import Trainer, TrainResult
 
 __all__ = ["TrainResult", "Trainer", "resume", "train"]
@@ -30,7 +30,7 @@ def train(cfg: Config, data_path, out_dir, *, overwrite: bool = False, progress:
     the run folder and train."""
     from fbperl.data.dataset import check_finite_columns
     from fbperl.envs import domain_spec
-    from fbperl.train.rundirs import prepare_run_dir, write_run_files
+    from fbperl.rundir import prepare_run_dir, write_run_files
     from fbperl.train.setup import eval_tasks_for, resolve_device, verify_dataset
 
     validate(cfg)
@@ -58,9 +58,9 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
            wandb_project: str | None = None, verify: bool = True) -> TrainResult:
     """Continue a run from its latest checkpoint, refusing a dataset that changed since (its meta.json
     checksum, and unless ``verify=False`` its arrays' checksums)."""
-    from fbperl.rundir import MODEL_DIR, remove_stale_temp_files
+    from fbperl.files import remove_stale_temp_files
+    from fbperl.rundir import CHECKPOINT_DIR, model_dir, read_run, update_run_json
     from fbperl.train import checkpoint as ckpt
-    from fbperl.train.rundirs import read_run, update_run_json
     from fbperl.train.setup import verify_dataset
 
     out_dir = Path(out_dir)
@@ -78,7 +78,7 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     payload = ckpt.load_checkpoint(path) if path is not None else None
     if payload is not None and isinstance(payload.get("config"), dict):
         _check_resumable_config(out_dir, path, payload["config"], cfg.to_dict())
-    for folder in (out_dir, out_dir / ckpt.CHECKPOINT_DIR, out_dir / MODEL_DIR):  # temp files a kill left
+    for folder in (out_dir, out_dir / CHECKPOINT_DIR, model_dir(out_dir)):  # temp files a kill left
         remove_stale_temp_files(folder)
     trainer = Trainer(cfg, dataset, out_dir, progress=progress, tensorboard=tensorboard,
                       wandb_project=wandb_project)
@@ -107,8 +107,6 @@ RESUMABLE_CHANGES = {"steps", "log_every", "eval_every", "eval_episodes", "eval_
 def _require_wandb(project: str | None) -> None:
     """Fail before anything is written when --wandb is asked for without the extra."""
     if project:
-        from fbperl.errors import require
-
         require("wandb", "wandb", "--wandb logging")
 
 

@@ -1,4 +1,6 @@
-"""Atomic checkpoints with everything needed for an exact resume; keep the last K plus the best."""
+"""Atomic checkpoints with everything needed for an exact resume; keep the last K plus the best.
+
+Their names and places in a run folder are :mod:`fbperl.rundir`'s."""
 
 from __future__ import annotations
 
@@ -11,14 +13,9 @@ import numpy as np
 import torch
 
 from fbperl.errors import CheckpointError
-from fbperl.rundir import CHECKPOINT_DIR, atomic_write_bytes
-
-LATEST = "latest"
-BEST = "best.pt"
-
-
-def checkpoint_name(step: int) -> str:
-    return f"step_{step:012d}.pt"
+from fbperl.files import atomic_write_bytes
+from fbperl.rundir import (BEST, CHECKPOINT_DIR, LATEST, best_checkpoint_path, checkpoint_name,  # noqa: F401
+                           checkpoint_path, latest_checkpoint, step_checkpoints)
 
 
 def rng_state() -> dict[str, Any]:
@@ -45,7 +42,7 @@ def _serialise(payload: dict[str, Any]) -> bytes:
 
 def save_best(run_dir: Path, payload: dict[str, Any]) -> None:
     """``best.pt``: the state at the evaluation with the highest mean reward-task score so far."""
-    path = Path(run_dir) / CHECKPOINT_DIR / BEST
+    path = best_checkpoint_path(run_dir)
     try:
         atomic_write_bytes(path, _serialise(payload))
     except OSError as exc:
@@ -58,9 +55,9 @@ def save_checkpoint(run_dir: Path, step: int, payload: dict[str, Any], keep: int
 
     A failure while writing (e.g. a full disk) raises and leaves every earlier checkpoint intact.
     """
-    directory = Path(run_dir) / CHECKPOINT_DIR
+    path = checkpoint_path(run_dir, step)
+    directory = path.parent
     directory.mkdir(parents=True, exist_ok=True)
-    path = directory / checkpoint_name(step)
     try:
         atomic_write_bytes(path, _serialise(payload))
         atomic_write_bytes(directory / LATEST, path.name.encode())
@@ -69,30 +66,15 @@ def save_checkpoint(run_dir: Path, step: int, payload: dict[str, Any], keep: int
         kept = f"{previous.name} is intact" if previous is not None else "no earlier checkpoint exists"
         raise CheckpointError(f"cannot write checkpoint {path}: {exc.strerror or exc}; {kept} "
                               f"(free space, then `fbperl train --resume {run_dir}`)") from exc
-    for old in sorted(directory.glob("step_*.pt"))[:-keep] if keep > 0 else []:
+    for old in step_checkpoints(run_dir)[:-keep] if keep > 0 else []:
         old.unlink(missing_ok=True)
     return path
-
-
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The newest complete checkpoint (``latest`` pointer, else the highest step file)."""
-    directory = Path(run_dir) / CHECKPOINT_DIR
-    pointer = directory / LATEST
-    if pointer.is_file():
-        candidate = directory / pointer.read_text().strip()
-        if candidate.is_file():
-            return candidate
-    files = sorted(directory.glob("step_*.pt"))
-    return files[-1] if files else None
 
 
 def find_checkpoint(run_dir: Path, step: int | None) -> Path:
     """``step=None``: the latest; otherwise that step's file (or ``best``); a clear error if absent."""
     directory = Path(run_dir) / CHECKPOINT_DIR
-    if step is None:
-        path = latest_checkpoint(run_dir)
-    else:
-        path = directory / checkpoint_name(step)
+    path = latest_checkpoint(run_dir) if step is None else checkpoint_path(run_dir, step)
     if path is None or not path.is_file():
         have = sorted(p.name for p in directory.glob("*.pt")) if directory.is_dir() else []
         raise CheckpointError(f"{run_dir}: no checkpoint {'' if step is None else f'for step {step} '}"

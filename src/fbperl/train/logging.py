@@ -1,63 +1,14 @@
-"""Run logs: append-only CSVs (cut back to a checkpoint on resume), TensorBoard and W&B when asked."""
+"""Scalar sinks beside the run folder's CSVs (:mod:`fbperl.rundir`): TensorBoard and W&B when asked."""
 
 from __future__ import annotations
 
-import csv
 import logging
-import math
 from pathlib import Path
-from typing import Any
 
 from fbperl.errors import require
+from fbperl.rundir import TB_DIR
 
 log = logging.getLogger("fbperl.train")
-
-
-class CsvLog:
-    """A CSV whose columns are fixed by the first row; later rows may only use those columns."""
-
-    def __init__(self, path: Path, columns: list[str] | None = None):
-        self.path = Path(path)
-        self.columns = columns
-        if self.path.is_file() and self.path.stat().st_size:
-            with self.path.open() as fh:
-                self.columns = next(csv.reader(fh))
-
-    def write(self, row: dict[str, Any]) -> None:
-        new = not self.path.is_file() or self.path.stat().st_size == 0
-        if self.columns is None:
-            self.columns = list(row)
-        with self.path.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=self.columns, extrasaction="ignore")
-            if new:
-                writer.writeheader()
-            writer.writerow({k: _format(row.get(k)) for k in self.columns})
-            fh.flush()
-
-    def truncate_after(self, step: int) -> None:
-        """Drop rows with step > ``step``: they were written after the checkpoint we resume from."""
-        if not self.path.is_file():
-            return
-        with self.path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-        if not rows:
-            return
-        header, body = rows[0], rows[1:]
-        keep = [r for r in body if r and int(float(r[0])) <= step]
-        tmp = self.path.with_suffix(".csv.tmp")
-        with tmp.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            writer.writerows(keep)
-        tmp.replace(self.path)
-
-
-def _format(value: Any) -> Any:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else str(value)
-    return value
 
 
 class ScalarSinks:
@@ -70,7 +21,7 @@ class ScalarSinks:
             try:
                 from torch.utils.tensorboard import SummaryWriter
 
-                self.tb = SummaryWriter(str(Path(run_dir) / "tb"))
+                self.tb = SummaryWriter(str(Path(run_dir) / TB_DIR))
             except ImportError:
                 log.warning("TensorBoard events skipped: pip install 'fbperl[tensorboard]'")
         if wandb_project:

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from fbperl import rundir
 from fbperl.agents import make_agent
 from fbperl.config import Config
 from fbperl.data import Dataset, TransitionSampler
@@ -23,11 +24,9 @@ from fbperl.envs import domain_spec
 from fbperl.errors import DivergenceError, Interrupted
 from fbperl.evaluate import evaluate, goal_starts, is_goal_task, summarise
 from fbperl.interrupts import StopNow, stop_requests
-from fbperl.rundir import EVAL_COLUMNS, EVAL_CSV, METRICS_CSV, MODEL_DIR
 from fbperl.train import checkpoint as ckpt
 from fbperl.train.guard import DivergenceGuard
-from fbperl.train.logging import CsvLog, ScalarSinks
-from fbperl.train.rundirs import update_run_json
+from fbperl.train.logging import ScalarSinks
 from fbperl.train.setup import configure_torch, eval_tasks_for, evaluates_goals, resolve_device
 
 log = logging.getLogger("fbperl.train")
@@ -62,8 +61,8 @@ class Trainer:
                                 domain=self.domain, obs_stats=obs_stats)
         self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
         self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
-        self.metrics_log = CsvLog(self.run_dir / METRICS_CSV)
-        self.eval_log = CsvLog(self.run_dir / EVAL_CSV, EVAL_COLUMNS)
+        self.metrics_log = rundir.metrics_log(self.run_dir)
+        self.eval_log = rundir.eval_log(self.run_dir)
         self.sinks = ScalarSinks(self.run_dir, tensorboard, wandb_project, cfg.to_dict())
         self.step = 0
         self._checkpointed_step: int | None = None  # the step of the newest checkpoint this process wrote
@@ -123,8 +122,8 @@ class Trainer:
             finally:
                 bar.close()
                 self.sinks.close()
-            self.agent.model.save(self.run_dir / MODEL_DIR)
-            update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
+            self.agent.model.save(rundir.model_dir(self.run_dir))
+            rundir.update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
         return TrainResult(self.run_dir, "finished", self.step, self.last_scores, self.blowups)
 
     def _after_update(self, bar, stop) -> None:
@@ -147,7 +146,7 @@ class Trainer:
     def _checkpoint(self) -> None:
         ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), self.cfg.train.keep_checkpoints)
         rate = (self.step - self._start_step) / max(time.time() - self._started, 1e-9)
-        update_run_json(self.run_dir, steps_done=self.step, updates_per_s=round(rate, 2))
+        rundir.update_run_json(self.run_dir, steps_done=self.step, updates_per_s=round(rate, 2))
         self._checkpointed_step = self.step
 
     def _stop(self, signum: int) -> None:
@@ -155,7 +154,7 @@ class Trainer:
         if self._checkpointed_step != self.step:
             self._checkpoint()
         name = signal.Signals(signum).name
-        update_run_json(self.run_dir, status="interrupted", signal=name, steps_done=self.step, failure=None)
+        rundir.update_run_json(self.run_dir, status="interrupted", signal=name, steps_done=self.step, failure=None)
         raise Interrupted(signum, f"stopped after update {self.step}, checkpoint {ckpt.checkpoint_name(self.step)} "
                                   f"written; continue with `fbperl train --resume {self.run_dir}`", checkpointed=True)
 
@@ -165,7 +164,7 @@ class Trainer:
         done = int(latest.stem.split("_")[1]) if latest is not None else 0
         message = (f"a second signal stopped it at once at update {self.step}, without a checkpoint there; "
                    f"`fbperl train --resume {self.run_dir}` continues from step {done}")
-        update_run_json(self.run_dir, status="interrupted", signal=exc.signal_name, steps_done=done, failure=message)
+        rundir.update_run_json(self.run_dir, status="interrupted", signal=exc.signal_name, steps_done=done, failure=message)
         exc.args = (message,)
 
     def _accumulate(self, metrics: dict[str, torch.Tensor]) -> None:
@@ -205,7 +204,7 @@ class Trainer:
                         refresh=False)
 
     def _diverged(self, message: str) -> None:
-        update_run_json(self.run_dir, status="diverged", failure=message)
+        rundir.update_run_json(self.run_dir, status="diverged", failure=message)
         raise DivergenceError(message)
 
     def _rollouts(self, bar) -> dict:
@@ -218,10 +217,8 @@ class Trainer:
 
     def _record_evaluation(self, rollouts: dict) -> None:
         """eval.csv rows, scalars and best.pt of this step's evaluation."""
-        for task, ro in rollouts.items():
-            for r in ro.results:
-                self.eval_log.write({"step": self.step, "task": task, "kind": r.kind, "episode": r.episode,
-                                     "return": r.ret, "success": r.success, "distance": r.distance})
+        for row in rundir.eval_rows(self.step, rollouts):
+            self.eval_log.write(row)
         self.last_scores = summarise(rollouts)
         self.sinks.scalars(self.step, self.last_scores, prefix="eval")
         reward_scores = [v for k, v in self.last_scores.items() if not is_goal_task(k)]

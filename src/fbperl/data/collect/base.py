@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import typing
 from dataclasses import asdict, fields
 from typing import Any
 
 import numpy as np
 
+from fbperl.config import coerce_value
 from fbperl.errors import ConfigError
 
 
@@ -60,11 +62,10 @@ def build_config(config_type: type, overrides: dict[str, Any] | None, algo: str)
     unknown = sorted(set(overrides) - set(valid))
     if unknown:
         raise ConfigError(f"unknown {algo} collector option(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
-    base = asdict(config_type())
+    base, hints = asdict(config_type()), typing.get_type_hints(config_type)
     for key, value in overrides.items():
-        kind = type(base[key])
         try:
-            base[key] = kind(value) if kind is not bool else str(value).lower() in ("1", "true", "yes")
-        except (TypeError, ValueError):
-            raise ConfigError(f"{algo} collector option {key}={value!r}: expected {kind.__name__}") from None
+            base[key] = coerce_value(key, hints[key], value)  # the agent config's strict conversion
+        except ConfigError as exc:
+            raise ConfigError(f"{algo} collector option {exc}") from None
     return config_type(**base)

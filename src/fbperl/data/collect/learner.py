@@ -113,11 +113,11 @@ class Replay:
 
 @dataclass
 class LearnerConfig:
-    hidden: int = 256
+    hidden: int = 256  # width of the actor and the two critics
     discount: float = 0.99
-    tau: float = 0.01
-    explore_std: float = 0.2
-    target_noise: float = 0.2
+    tau: float = 0.01  # Polyak rate of the critic targets
+    explore_std: float = 0.2  # Gaussian noise of the acting policy
+    target_noise: float = 0.2  # TD3 target smoothing sigma, clipped at target_noise_clip
     target_noise_clip: float = 0.3
     actor_every: int = 2  # TD3's delayed policy (and target) updates
     pre_tanh_penalty: float = 0.0

@@ -13,7 +13,7 @@ from fbperl.data.progress import progress_bar
 from fbperl.data.writer import DatasetWriter
 from fbperl.errors import Interrupted
 from fbperl.interrupts import stop_requests
-from fbperl.rundir import atomic_write_bytes
+from fbperl.files import atomic_write_bytes
 
 STATE_FILE = "collector_state.pt"
 

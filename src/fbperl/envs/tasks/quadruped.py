@@ -26,7 +26,7 @@ from dm_control.suite import common, quadruped
 from dm_control.utils import rewards
 from scipy import ndimage
 
-from fbperl.envs.registry import TaskBuild
+from fbperl.envs.domains import TaskBuild
 
 CONTROL_TIMESTEP = 0.02  # 4 physics steps of 5 ms; 1000 steps = dm_control's 20 s episode
 WALK_SPEED = 0.5
@@ -45,24 +45,23 @@ def upright_reward(physics, deviation_degrees: float = 0.0) -> float:
                                    sigmoid="linear", margin=1 + deviation, value_at_margin=0))
 
 
+def com_height(physics) -> float:
+    """Height of the whole body's centre of mass (the `center_of_mass` subtreecom sensor)."""
+    return float(physics.named.data.sensordata["center_of_mass"][2])
+
+
 def at_least(value: float, threshold: float, value_at_margin: float = 0.5) -> float:
     """tolerance(value, (t, ∞), margin t, linear): 1 above t, falling linearly to `value_at_margin` at 0."""
     return float(rewards.tolerance(value, bounds=(threshold, float("inf")), margin=threshold,
                                    value_at_margin=value_at_margin, sigmoid="linear"))
 
 
-def com_height(physics) -> float:
-    """Height of the whole body's centre of mass (the `center_of_mass` subtreecom sensor)."""
-    return float(physics.named.data.sensordata["center_of_mass"][2])
-
-
 class QuadrupedStand(quadruped.Move):
-    """r = upright(0)."""
-
     def __init__(self, random=None):
         super().__init__(desired_speed=0.0, random=random)
 
     def get_reward(self, physics):
+        """r = upright(0)."""
         return upright_reward(physics)
 
 

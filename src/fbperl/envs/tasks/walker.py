@@ -14,7 +14,7 @@ import fbperl.envs.simulator  # noqa: F401  (first: a clear error if dm_control 
 from dm_control.suite import walker
 from dm_control.utils import rewards
 
-from fbperl.envs.registry import TaskBuild
+from fbperl.envs.domains import TaskBuild
 
 CONTROL_TIMESTEP = 0.025  # 10 physics steps of 2.5 ms; 1000 steps = dm_control's 25 s episode
 STAND_HEIGHT = 1.2

@@ -1,28 +1,35 @@
-"""Figures people look at: learning curves from eval.csv and maze trajectories."""
+"""Figures: :func:`save_figure` (how every figure is written, PNG + PDF), and one run's learning curves
+(from eval.csv) and maze trajectories. A report's figures (fbperl.report.plots) are drawn on top of it."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
+if "matplotlib.pyplot" not in sys.modules:  # headless by default; respect a backend the caller already chose
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 
-def save_figure(fig, path: Path) -> list[Path]:
-    """PNG (for READMEs) and PDF (for papers) side by side."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    out = []
-    for suffix in (".png", ".pdf"):
-        target = path.with_suffix(suffix)
-        fig.savefig(target, dpi=150, bbox_inches="tight")
-        out.append(target)
+FIGURE_FORMATS = ("png", "pdf")
+
+
+def save_figure(fig, stem: Path, formats: tuple[str, ...] = FIGURE_FORMATS, dpi: int = 150,
+                tight: bool = True) -> list[Path]:
+    """``stem``.png (for READMEs) and ``stem``.pdf (for papers) side by side, then close the figure."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        fig.savefig(path, dpi=dpi, bbox_inches="tight" if tight else None)
+        paths.append(path)
     plt.close(fig)
-    return out
+    return paths
 
 
 def plot_learning_curves(eval_csv: Path, path: Path, title: str = "") -> list[Path]:

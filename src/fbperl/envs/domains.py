@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from fbperl.errors import ConfigError
 from fbperl.registry import Registry
 
 
@@ -94,9 +95,9 @@ def domain_spec(domain: str) -> DomainSpec:
     ``gymnasium:ID`` names register themselves on first look-up (fbperl.envs.gymnasium_domain).
     """
     if domain not in DOMAINS and isinstance(domain, str) and domain.startswith("gymnasium:"):
-        from fbperl.envs.gymnasium_domain import gymnasium_domain_spec
+        from fbperl.envs.gymnasium_domain import gymnasium_domain_fields
 
-        spec = gymnasium_domain_spec(domain)
+        spec = DomainSpec(**gymnasium_domain_fields(domain))
         if domain not in DOMAINS:
             DOMAINS.register(domain, spec, help=f"Gymnasium environment {domain[len('gymnasium:'):]}")
     return DOMAINS.get(domain)
@@ -125,3 +126,29 @@ def task_builder(domain: str, task: str) -> TaskBuilder:
     task = resolve_task(domain, task)
     builders: dict[str, TaskBuilder] = importlib.import_module(_BUILDER_MODULES[domain]).TASK_BUILDERS
     return builders[task]
+
+
+def register_reward(domain: str, task: str, function, *, replace: bool = True):
+    """Add task ``task`` to ``domain`` with reward ``function`` (a callable or ``"module:function"``).
+
+    The domain must exist and the name must not shadow one of its own tasks; ``replace=False`` keeps
+    an existing registration. The function's contract: :mod:`fbperl.envs.reward_functions`.
+    """
+    from fbperl.envs.reward_functions import add_reward
+
+    if task in domain_spec(domain).tasks:
+        raise ConfigError(f"task {task!r} is already a task of {domain}; name yours differently "
+                          f"(--reward NAME=MODULE:FUNCTION)")
+    return add_reward(domain, task, function, replace=replace)
+
+
+def register_gymnasium_domain(env_id: str, tasks: dict | None = None) -> str:
+    """The domain ``gymnasium:env_id``, checked now, with ``tasks`` {name: reward function or "module:function"}.
+
+    Returns the domain name, which every fbperl function and command takes.
+    """
+    domain = "gymnasium:" + env_id
+    domain_spec(domain)
+    for name, function in (tasks or {}).items():
+        register_reward(domain, name, function)
+    return domain

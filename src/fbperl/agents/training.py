@@ -1,0 +1,42 @@
+"""What every training agent builds the same way: target copies, optimisers, schedulers, discounts."""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from torch import nn
+
+from fbperl.batch import Batch
+from fbperl.config import AgentConfig
+
+
+def frozen_copy(module: nn.Module) -> nn.Module:
+    """A target network: no gradients, and eval mode so dropout does not add noise to targets."""
+    target = copy.deepcopy(module).eval()
+    for p in target.parameters():
+        p.requires_grad_(False)
+    return target
+
+
+def make_optimizer(a: AgentConfig, params, lr: float) -> torch.optim.Optimizer:
+    """``a.optimizer`` over ``params``; fused kernels: one pass over all parameters, not a loop over tensors."""
+    if a.optimizer == "adamw":
+        return torch.optim.AdamW(params, lr=lr, weight_decay=a.weight_decay, fused=True)
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+def make_scheduler(a: AgentConfig, optimizer: torch.optim.Optimizer):
+    """``a.lr_scheduler`` on ``optimizer``, or None."""
+    if a.lr_scheduler == "none":
+        return None
+    return torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(
+        optimizer, T_0=a.scheduler_period, eta_min=a.scheduler_min_lr
+    )
+
+
+def transition_discount(batch: Batch, gamma: float, device: torch.device) -> torch.Tensor:
+    """gamma per transition (b,): times the data's discount column (0 at true terminals) when it has one."""
+    if batch.discount is None:
+        return torch.full((len(batch),), gamma, device=device)
+    return gamma * batch.discount.reshape(-1)
