@@ -199,8 +199,13 @@ LEGACY_AGENT_KEYS = {"hilp": {"algorithm": "hilp"}, "psm": {"algorithm": "psm"},
 def _upgrade_legacy(cfg: Config, arch_values: dict[str, Any]) -> None:
     for key, value in LEGACY_AGENT_KEYS.get(cfg.agent_name, {}).items():
         setattr(cfg.agent, key, value)
-    if cfg.agent.algorithm == "hilp" and "hilp_phi_hidden_dim" not in arch_values:
+    if "hilp_phi_hidden_dim" in arch_values:
+        return
+    if cfg.agent.algorithm == "hilp":
         cfg.arch.hilp_phi_hidden_dim, cfg.arch.hilp_phi_layers = cfg.arch.b_hidden_dim, cfg.arch.b_layers
+    else:  # unused by the agent: the width its size preset gives, as a fresh config would hold
+        thesis_width = NetworkConfig().hilp_phi_hidden_dim
+        cfg.arch.hilp_phi_hidden_dim = max(min_width(cfg.agent.z_dim), thesis_width // _NET_WIDTH_DIVISOR[cfg.net])
 
 
 def _field_index() -> dict[str, str]:
