@@ -17,7 +17,6 @@ the same keys; every random draw stays outside the compiled graphs (generators d
 from __future__ import annotations
 
 import contextlib
-import copy
 import functools
 import logging
 
@@ -25,6 +24,8 @@ import torch
 from torch import nn
 
 from fbperl import losses
+from fbperl.agents import conservative
+from fbperl.agents.training import frozen_copy, make_optimizer, make_scheduler, transition_discount
 from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
 from fbperl.config import Config, TrainConfig, validate_for_device
@@ -72,17 +73,17 @@ class FBAgent:
             self.in_sample_value.to(self.device)
         if self.value_regulariser is not None:
             self.value_regulariser.to(self.device)
-        self.target_forward = _frozen_copy(self.model.forward_map)
-        self.target_backward = _frozen_copy(self.model.backward_map)
+        self.target_forward = frozen_copy(self.model.forward_map)
+        self.target_backward = frozen_copy(self.model.backward_map)
 
         fb_params = list(self.model.forward_map.parameters()) + list(self.model.backward_map.parameters())
         if self.in_sample_value is not None:
             fb_params += list(self.in_sample_value.parameters())  # O is part of the FB module (thesis 5.2.3)
         if self.value_regulariser is not None:
             fb_params += list(self.value_regulariser.parameters())
-        self.fb_optimizer = _optimizer(a, fb_params, a.lr)
-        self.actor_optimizer = _optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
-        self.schedulers = [_scheduler(a, opt) for opt in (self.fb_optimizer, self.actor_optimizer) if opt]
+        self.fb_optimizer = make_optimizer(a, fb_params, a.lr)
+        self.actor_optimizer = make_optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
+        self.schedulers = [make_scheduler(a, opt) for opt in (self.fb_optimizer, self.actor_optimizer) if opt]
         self.schedulers = [s for s in self.schedulers if s is not None]
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(cfg.train.seed + 1)
@@ -163,10 +164,7 @@ class FBAgent:
         return contextlib.nullcontext()
 
     def _discount(self, batch: Batch) -> torch.Tensor:
-        gamma = self.cfg.agent.discount
-        if batch.discount is None:
-            return torch.full((len(batch),), gamma, device=self.device)
-        return gamma * batch.discount.reshape(-1)
+        return transition_discount(batch, self.cfg.agent.discount, self.device)
 
     def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
         """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
@@ -186,7 +184,7 @@ class FBAgent:
         next_action = self.model.actor(next_obs, z)
         next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
         target_f = self.target_forward(next_obs, next_action, z)  # (heads, b, d)
-        return (target_f @ target_b.T).min(0).values
+        return losses.min_over_heads(target_f @ target_b.T)
 
     def _discrete_target_measure(self, next_obs, z, target_b):
         """T_ij = min_k F^-_k(s'_i, a'_i, z_i)^T B^-(s'_j), a'_i greedy (or softmax) on min_k F^-_k . z."""
@@ -194,20 +192,20 @@ class FBAgent:
         actions = torch.eye(n, device=self.device).repeat(b, 1)
         target_f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
         target_f = target_f.view(target_f.shape[0], b, n, -1)  # (heads, b, n, d)
-        q = (target_f * z[None, :, None, :]).sum(-1).min(0).values  # (b, n)
+        q = losses.min_over_heads((target_f * z[None, :, None, :]).sum(-1))  # (b, n)
         if self.cfg.agent.discrete_policy == "softmax":
             weights = torch.softmax(q / self.cfg.agent.softmax_temperature, -1)
         else:
             weights = nn.functional.one_hot(q.argmax(-1), n).to(target_f.dtype)
         chosen = (weights[None, :, :, None] * target_f).sum(2)  # (heads, b, d)
-        return (chosen @ target_b.T).min(0).values
+        return losses.min_over_heads(chosen @ target_b.T)
 
     def _update_fb(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
         a = self.cfg.agent
         discount = self._discount(batch)
         noise = self._target_noise(batch.next_obs)
         args = (batch.obs, batch.action, batch.next_obs, z, discount, noise)
-        total, metrics, forward, backward, f_dot_z, measure = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
+        total, metrics, forward, backward, f_dot_z = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
         # eager: the conservative term steps its own multiplier; value regularisers are small heads
         if a.conservative != "none":
             total = total + self._conservative_term(batch, z, forward, backward, metrics)
@@ -217,7 +215,7 @@ class FBAgent:
         total.backward()
         self.fb_optimizer.step()
         with_condition = (self.step + 1) % self.cfg.train.log_every == 0  # eigvalsh syncs a GPU
-        metrics.update(_measure_diagnostics(measure.detach(), backward.detach(), with_condition))
+        metrics.update(_measure_diagnostics(forward.detach().float(), backward.detach().float(), with_condition))
         metrics["fz"] = f_dot_z.detach().mean()
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics
@@ -225,8 +223,8 @@ class FBAgent:
     def _fb_terms(self, obs, action, next_obs, z, discount, noise):
         """FB loss (+ orthonormality, + O's terms) of one batch: no random draw, no optimiser step.
 
-        Returns (total loss, metrics, F(s, a, z), B(s'), min_heads F^T z, M = F^T B); this is the
-        function ``compile=true`` compiles.
+        Returns (total loss, metrics, F(s, a, z), B(s'), min_heads F^T z); this is the function
+        ``compile=true`` compiles.
         """
         a = self.cfg.agent
         with torch.no_grad(), self._autocast():
@@ -235,17 +233,18 @@ class FBAgent:
             action = self.model.encode_action(action)
             forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
             backward = self.model.backward_map(next_obs)  # (b, d)
-            measure = (forward @ backward.T).float()
-        fb_loss, fb_off, fb_diag = losses.fb_measure_loss(measure, target_measure, discount)
+        # M = F B^T is never formed: the factored loss needs only d x d Gram matrices and T B
+        fb_loss, fb_off, fb_diag = losses.fb_measure_loss_factored(forward.float(), backward.float(),
+                                                                    target_measure, discount)
         ortho, ortho_off, ortho_diag = losses.orthonormality_loss(backward.float())
         total = fb_loss + a.ortho_coef * ortho
         metrics = {"fb_loss": fb_loss.detach(), "fb_off_diag": fb_off.detach(), "fb_diag": fb_diag.detach(),
                    "ortho_loss": ortho.detach(), "ortho_off_diag": ortho_off.detach(),
                    "ortho_diag": ortho_diag.detach()}
-        f_dot_z = (forward.float() * z).sum(-1).min(0).values  # (b,)
+        f_dot_z = losses.min_over_heads((forward.float() * z).sum(-1))  # (b,)
         if self.in_sample_value is not None:
             total = total + self._in_sample_terms(obs, next_obs, z, forward, f_dot_z, backward, discount, metrics)
-        return total, metrics, forward, backward, f_dot_z, measure
+        return total, metrics, forward, backward, f_dot_z
 
     def _in_sample_terms(self, obs, next_obs, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
         """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
@@ -268,9 +267,18 @@ class FBAgent:
         return term
 
     def _conservative_term(self, batch, z, forward, backward, metrics) -> torch.Tensor:
-        from fbperl.agents.conservative import conservative_loss
-
-        return conservative_loss(self, batch, z, forward, backward, metrics)
+        """alpha * CQL gap (fbperl.agents.conservative); the Lagrange multiplier steps first (dual descent)."""
+        a = self.cfg.agent
+        forward, backward = forward.float(), backward.float()
+        sampled = conservative.sampled_forward(self.model, batch.obs, z, a, self.generator, self._autocast())
+        gap = conservative.conservative_gap(a.conservative, sampled, forward, backward, z)
+        if self.log_alpha.requires_grad:
+            alpha_loss = conservative.dual_alpha_loss(self.log_alpha, gap, a.conservative_target_gap)
+            self.alpha_optimizer.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_optimizer.step()
+            metrics["conservative_alpha_loss"] = alpha_loss.detach()
+        return conservative.conservative_loss(self.log_alpha, gap, sampled, z, metrics)
 
     def _update_actor(self, obs: torch.Tensor, z: torch.Tensor) -> dict[str, torch.Tensor]:
         loss, q = self._call("actor", self._actor_terms_fn, self._actor_terms, obs, z)
@@ -289,7 +297,7 @@ class FBAgent:
                 forward = torch.func.functional_call(forward_map, weights, (obs, action, z))
             else:
                 forward = forward_map(obs, action, z)
-        q = (forward.float() * z).sum(-1).min(0).values
+        q = losses.min_over_heads((forward.float() * z).sum(-1))
         return losses.actor_loss(q), q
 
     @torch.no_grad()
@@ -355,38 +363,20 @@ def compile_mode(t: TrainConfig, device: torch.device) -> str | None:
     return "max-autotune-no-cudagraphs" if device.type == "cuda" else None
 
 
-def _frozen_copy(module: nn.Module) -> nn.Module:
-    """A target network: no gradients, and eval mode so dropout does not add noise to targets."""
-    target = copy.deepcopy(module).eval()
-    for p in target.parameters():
-        p.requires_grad_(False)
-    return target
-
-
-def _optimizer(a, params, lr: float) -> torch.optim.Optimizer:
-    # fused kernels: one pass over all parameters instead of a Python loop over tensors
-    if a.optimizer == "adamw":
-        return torch.optim.AdamW(params, lr=lr, weight_decay=a.weight_decay, fused=True)
-    return torch.optim.Adam(params, lr=lr, fused=True)
-
-
-def _scheduler(a, optimizer):
-    if a.lr_scheduler == "none":
-        return None
-    return torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(
-        optimizer, T_0=a.scheduler_period, eta_min=a.scheduler_min_lr
-    )
-
-
 @torch.no_grad()
-def _measure_diagnostics(measure: torch.Tensor, backward: torch.Tensor, with_condition: bool) -> dict[str, torch.Tensor]:
-    """Mean diagonal / off-diagonal of M, mean ||B||, and (when asked) the condition number of (1/b) B^T B."""
-    m = measure.mean(0) if measure.dim() == 3 else measure
-    out = {"m_diag": torch.diagonal(m).mean(), "m_off_diag": losses.off_diagonal_mean(m),
+def _measure_diagnostics(forward: torch.Tensor, backward: torch.Tensor, with_condition: bool) -> dict[str, torch.Tensor]:
+    """Mean diagonal / off-diagonal of M = F B^T (mean over heads), mean ||B||, and (when asked) the
+    condition number of (1/b) B^T B; M is not formed (sum_ij M_ij = (sum_i F_i)^T (sum_j B_j))."""
+    if forward.dim() == 2:
+        forward = forward.unsqueeze(0)
+    b = backward.shape[0]
+    diagonal = (forward * backward).sum(-1).mean(0)  # (b,)
+    total = (forward.sum(1) @ backward.sum(0)).mean()
+    out = {"m_diag": diagonal.mean(), "m_off_diag": (total - diagonal.sum()) / (b * (b - 1)),
            "b_norm": backward.norm(dim=-1).mean()}
     if not with_condition:
         return out
-    cov = backward.T @ backward / backward.shape[0]
+    cov = backward.T @ backward / b
     finite = torch.isfinite(cov).all()
     # eigvalsh raises on NaN input; substitute I and report NaN instead (no host sync)
     eig = torch.linalg.eigvalsh(torch.where(finite, cov, torch.eye(cov.shape[0], device=cov.device)))
