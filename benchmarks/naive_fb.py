@@ -21,7 +21,6 @@ import copy
 
 import torch
 
-from fbperl.agents.value_regularisers import VALUE_REGULARISED_AGENTS
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.model import FBModel, ModelSpec
@@ -34,7 +33,7 @@ class NaiveFB:
 
     def __init__(self, cfg: Config, obs_dim: int, action_dim: int, device: str | torch.device = "cpu"):
         a = cfg.agent
-        if a.conservative != "none" or cfg.agent_name in VALUE_REGULARISED_AGENTS:
+        if a.conservative != "none" or cfg.agent.value_regulariser != "none":
             raise ValueError("the naive reference covers FB, FB-PERL-light and FB-PERL-regularized only")
         self.cfg, self.device = cfg, torch.device(device)
         torch.manual_seed(cfg.train.seed)  # same draws, in the same order, as FBAgent.__init__
