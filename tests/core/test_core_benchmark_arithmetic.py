@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import torch
+
+from tests.benchmark_modules import load_benchmark
 
 
 def _arithmetic():
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "arithmetic.py"
-    spec = importlib.util.spec_from_file_location("bench_arithmetic", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("arithmetic")
 
 
 def test_flops_and_gemm_replay_of_a_known_update():

@@ -6,15 +6,14 @@ calling the function under test again. b = 3 transitions and d = 2 unless stated
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
 from fbperl import losses
+from tests.benchmark_modules import load_benchmark
 
 # M_ij = F(s_i, a_i, z_i)^T B(s'_j) and the target T_ij for b = 3
 M = torch.tensor([[1.0, 2.0, 0.0],
@@ -243,11 +242,7 @@ def test_conservative_penalty():
 
 
 def _naive_module():
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "naive_fb.py"
-    spec = importlib.util.spec_from_file_location("naive_fb", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("naive_fb")
 
 
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-light", "fbperl-reg"])
