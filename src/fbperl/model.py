@@ -20,7 +20,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from fbperl import losses
 from fbperl.config import NetworkConfig
 from fbperl.errors import CheckpointError, ConfigError
 from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
@@ -147,14 +146,14 @@ class FBModel(nn.Module):
 
     def q_values(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Q_z(s, a) = min_heads F(s, a, z)^T z: (b,)."""
-        return losses.min_over_heads((self.forward_values(obs, action, z) * z).sum(-1))
+        return (self.forward_values(obs, action, z) * z).sum(-1).amin(0)  # amin: no argmin indices (fast)
 
     def all_action_q_values(self, obs: torch.Tensor, z: torch.Tensor, forward_map: nn.Module | None = None) -> torch.Tensor:
         """Discrete domains: F(s, a, z)^T z for every action, min over heads: (b, n_actions)."""
         forward_map = forward_map or self.forward_map
         b, n = obs.shape[0], self.spec.action_dim
         obs_rep, actions, z_rep = every_action(obs, z, n)
-        return losses.min_over_heads((forward_map(obs_rep, actions, z_rep) * z_rep).sum(-1)).view(b, n)
+        return (forward_map(obs_rep, actions, z_rep) * z_rep).sum(-1).amin(0).view(b, n)
 
     def backward(self, obs: torch.Tensor) -> torch.Tensor:
         """B(s'): (b, d), on the sphere of radius sqrt(d)."""
