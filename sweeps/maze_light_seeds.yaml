@@ -1,10 +1,10 @@
-# Maze recipe, round 5 (one seed per point): FB-PERL-light's transformer F/B on the maze-cpu recipe,
+# Maze recipe, round 5, seeds 1 and 2 of FB-PERL-light with 10-step transitions (20k updates).
 # at batch 256 for 30k updates, with one-step and 10-step transitions.
 #
-#   fbperl sweep sweeps/maze_light.yaml --local --max-concurrent 2 --out runs/maze_light
-#   fbperl report runs/maze_light --out runs/maze_light/report
+#   fbperl sweep sweeps/maze_light_seeds.yaml --local --max-concurrent 2 --out runs/maze_light_seeds
+#   fbperl report runs/maze_light_seeds --out runs/maze_light_seeds/report
 #
-# Round 4 (maze_long.yaml): 60k updates of `fb` at batch 256 did not leave the start room (TL 570, the
+# Round 4 (maze_light_seeds.yaml): 60k updates of `fb` at batch 256 did not leave the start room (TL 570, the
 # far rooms 0-18). In the thesis it is FB-PERL's transformer F/B that reaches the far rooms (Table 6.3:
 # 622 / 820 / 575 against FB's 275 / 517 / 19), and in the demo round fbperl-light had the smallest
 # final distances to the far targets of any run (0.18-0.26) at 40% of fb's updates.

@@ -1,7 +1,7 @@
-# Maze recipe, round 4 (one seed per point): does a longer CPU budget carry the value through the doorways?
+# Maze recipe, round 4, second seed of the 10-step variant (the one-step variant ran seed 0 only).
 #
-#   fbperl sweep sweeps/maze_long.yaml --local --max-concurrent 2 --out runs/maze_long
-#   fbperl report runs/maze_long --out runs/maze_long/report
+#   fbperl sweep sweeps/maze_long_seed1.yaml --local --max-concurrent 2 --out runs/maze_long_seed1
+#   fbperl report runs/maze_long_seed1 --out runs/maze_long_seed1/report
 #
 # Rounds 1-3 (maze_pilot, maze_levers, maze_steps): the maze-cpu recipe solves the start room's target in
 # 10k updates but scores 0 in the other three rooms; K-step held-action transitions move the mass half-way
@@ -32,7 +32,6 @@ overrides:
   z_inference_states: 10000
   device: cpu
 variants:
-
   k10long: {transition_steps: 10}
 resources:
   cpus_per_run: 1
