@@ -1,5 +1,4 @@
 # Maze recipe, round 5, seeds 1 and 2 of FB-PERL-light with 10-step transitions (20k updates).
-# at batch 256 for 30k updates, with one-step and 10-step transitions.
 #
 #   fbperl sweep sweeps/maze_light_seeds.yaml --local --max-concurrent 2 --out runs/maze_light_seeds
 #   fbperl report runs/maze_light_seeds --out runs/maze_light_seeds/report
