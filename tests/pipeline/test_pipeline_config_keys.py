@@ -14,8 +14,9 @@ from fbperl.cli import main
 from fbperl.config import Config
 from tests.pipeline.conftest import TINY
 
+# batch 128: TINY's 32 is below the maze's domain-default z_dim (100), which fbperl+sql's inverse refuses
 STEPS = ["steps=30", "eval_every=30", "checkpoint_every=30", "eval_episodes=0", "threads=1", "device=cpu",
-         "deterministic=true"]
+         "deterministic=true", "batch_size=128"]
 
 
 def _train(capsys, data, out, agent, *extra):

@@ -74,7 +74,7 @@ def test_disk_full_while_writing_a_checkpoint_keeps_the_previous_one(capsys, tmp
             path.name == ckpt.LATEST and (path.parent / step_30).exists())
         if not fails:
             return real_write(path, data)
-        with mock.patch.object(rundir.os, "fdopen", lambda fd, mode: FullDisk(real_fdopen(fd, mode), half_written)):
+        with mock.patch.object(os, "fdopen", lambda fd, mode: FullDisk(real_fdopen(fd, mode), half_written)):
             return real_write(path, data)
 
     monkeypatch.setattr(ckpt, "atomic_write_bytes", flaky)
