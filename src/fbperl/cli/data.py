@@ -33,7 +33,7 @@ def _add_collect(commands) -> None:
     p = commands.add_parser("collect", help="explore a domain and write a dataset")
     p.add_argument("--domain", "--env", dest="domain", required=True,
                    help="an fbperl domain, or gymnasium:ID for any Gymnasium environment (e.g. gymnasium:Pendulum-v1)")
-    p.add_argument("--algo", required=True, help="random | rnd | diayn")
+    p.add_argument("--algo", required=True, help="random | rnd | diayn | waypoint (maze only)")
     p.add_argument("--transitions", required=True, type=int)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--seed", type=int, default=0)

@@ -28,6 +28,8 @@ COLLECTORS.register("random", "fbperl.data.collect.random:RandomExplorer",
                     help="uniform random actions (option hold=K: each draw held for K steps)")
 COLLECTORS.register("rnd", "fbperl.data.collect.rnd:RNDExplorer", help="Random Network Distillation + TD3")
 COLLECTORS.register("diayn", "fbperl.data.collect.diayn:DIAYNExplorer", help="DIAYN skills + TD3")
+COLLECTORS.register("waypoint", "fbperl.data.collect.waypoint:WaypointExplorer",
+                    help="maze only: a noisy map-aware controller driving to random goals (D4RL maze2d-style)")
 
 
 # Defaults per domain, applied before the user's options. The maze is the CPU demo domain:
@@ -53,7 +55,7 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
 
     spec = domain_spec(domain)
     cls = explorer_class(algo)
-    if algo == "random":
+    if algo in ("random", "waypoint"):
         return cls(spec.obs_dim, spec.action_dim, seed, build_config(cls.Config, options, algo))
     valid = {f.name for f in fields(cls.Config)}
     domain_defaults = {k: v for k, v in DOMAIN_OPTIONS.get(domain, {}).items() if k in valid}
