@@ -5,18 +5,16 @@
 #
 # Rounds 1-5: on held random-action data (90 room changes in 100k transitions) no `fb` configuration
 # scores outside the start room; the mass drives to the start room's door and stops. Here the same
-# `fb` keys (maze-cpu, batch 256, 20k updates) on two data sets that cross the doors more often:
-# - rnd: our RND collector (ExoRL's exploration agent, the thesis's data), 100k, starts anywhere;
+# `fb` keys (maze-cpu, batch 256, 20k updates) on data that crosses the doors more often:
 # - waypoint: D4RL maze2d-style goal-directed data from the noisy map-aware controller (noise 0.5),
 #   100k, starts anywhere (368 room changes in 100k). Map-aware data: label results as such.
+# Our RND collector (ExoRL's exploration agent) was measured first and left out: 100k transitions from
+# starts anywhere change room only 55 times (held random actions: 90).
 name: maze_data
-description: maze recipe round 6 - fb on RND and waypoint data, 3 seeds, 20k updates at batch 256
+description: maze recipe round 6 - fb on waypoint data, 3 seeds, 20k updates at batch 256
 agents: [fb]
 domains: [point_mass_maze]
 datasets:
-  rnd:
-    path: "{sweep_dir}/data/{domain}-rnd-anywhere-100k"
-    collect: {algo: rnd, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000}
   waypoint:
     path: "{sweep_dir}/data/{domain}-waypoint-n05-anywhere-100k"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {noise: 0.5}}
