@@ -1,8 +1,8 @@
 """Zero-shot evaluation: infer z for a task or goal, then roll the policy out, all episodes batched;
 and :func:`evaluate_run`, what ``fbperl eval`` calls on a saved run.
 
-All ``episodes`` of a task run at once in a :class:`~fbperl.envs.VectorEnv` and every step is one
-batched forward pass of the policy. A task's z is inferred from a fixed, seeded set of labelled
+All tasks' episodes run at once, each task in its own :class:`~fbperl.envs.VectorEnv`, and every
+step is one batched forward pass of the policy for all of them (:func:`rollout_jobs`). A task's z is inferred from a fixed, seeded set of labelled
 dataset states (SPEC section 7), so the same checkpoint and seed always give the same returns.
 """
 
@@ -66,6 +66,18 @@ def reward_task_z(model, dataset: Dataset, task: str, rows: np.ndarray) -> torch
     return model.infer_z_from_rewards(next_obs, rewards, obs=obs)
 
 
+@dataclass
+class RolloutJob:
+    """One task's episodes in a batched rollout: z fixed (reward task) or inferred from ``goal_obs``."""
+
+    task: str
+    episodes: int
+    seed: int
+    z: torch.Tensor | None = None
+    goal_obs: np.ndarray | None = None
+    start: str = "default"  # "default" (the task's own reset) or a start distribution of fbperl.envs.starts
+
+
 @torch.no_grad()
 def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch.Tensor | None = None,
             goal_obs: np.ndarray | None = None, workers: int = 0, record: bool = False,
@@ -75,54 +87,95 @@ def rollout(model, domain: str, task: str, episodes: int, seed: int, *, z: torch
     ``start``: ``default`` (the task's own reset) or a start distribution of
     :mod:`fbperl.envs.starts` (``anywhere``: at rest at a seeded uniform free position).
     """
+    job = RolloutJob(task, episodes, seed, z=z, goal_obs=goal_obs, start=start)
+    return rollout_jobs(model, domain, [job], workers=workers, record=record, max_steps=max_steps)[0]
+
+
+@torch.no_grad()
+def rollout_jobs(model, domain: str, jobs: list[RolloutJob], *, workers: int = 0, record: bool = False,
+                 max_steps: int | None = None) -> list[Rollout]:
+    """Roll several tasks' episodes out in lock-step: one batched policy forward per step for all of them.
+
+    Each job keeps its own environments, seeds and starts, so its episodes are those a rollout of that
+    job alone would run; only the policy's batch is shared (its rows are computed independently, up to
+    floating-point summation order).
+    """
+    from contextlib import ExitStack
+
     from fbperl.envs.starts import start_sampler
 
-    is_goal = goal_obs is not None
-    kind = ("goal" if start == "default" else f"goal_{start}") if is_goal else "reward"
-    env_task = GOAL_EVAL_TASK if is_goal and domain == "point_mass_maze" else task
     device = model.device
-    sampler = start_sampler(domain, start)
-    with VectorEnv(domain, env_task, num_envs=episodes, seed=seed, num_workers=workers) as envs:
-        obs = envs.reset()
-        if sampler is not None:
-            rng = np.random.default_rng(seed + 20_011)
-            obs = envs.place(np.stack([sampler(rng) for _ in range(episodes)]))
-        horizon = max_steps or _episode_length(domain)
-        z_batch = None if z is None else z.to(device).expand(episodes, -1)
-        state_dependent = is_goal and getattr(model, "goal_z_depends_on_state", False)
-        if is_goal:
-            goal_t = torch.as_tensor(np.asarray(goal_obs, np.float32), device=device).expand(episodes, -1)
-            if not state_dependent:
-                z_batch = model.infer_z_from_goal(goal_t)
-        returns = np.zeros(episodes)
-        trajectory = [obs.copy()] if record else None
-        step_rewards = []
-        for _ in range(horizon):
-            obs_t = torch.as_tensor(obs, device=device)
-            z_step = model.infer_z_from_goal(goal_t, obs=obs_t) if state_dependent else z_batch
-            action = model.act(obs_t, z_step).cpu().numpy()
-            obs, reward, done = envs.step(action)
+    state_dependent = getattr(model, "goal_z_depends_on_state", False)
+    horizon = max_steps or _episode_length(domain)
+    with ExitStack() as stack:
+        envs, obs, z_parts, goal_rows = [], [], [], []
+        for job in jobs:
+            is_goal = job.goal_obs is not None
+            env_task = GOAL_EVAL_TASK if is_goal and domain == "point_mass_maze" else job.task
+            vec = stack.enter_context(VectorEnv(domain, env_task, num_envs=job.episodes, seed=job.seed,
+                                                num_workers=workers))
+            first = vec.reset()
+            sampler = start_sampler(domain, job.start)
+            if sampler is not None:
+                rng = np.random.default_rng(job.seed + 20_011)
+                first = vec.place(np.stack([sampler(rng) for _ in range(job.episodes)]))
+            envs.append(vec)
+            obs.append(first)
             if is_goal:
-                reward = goal_reward(obs, goal_obs)
-            returns += reward
-            step_rewards.append(np.asarray(reward, dtype=np.float32))
-            if record:
-                trajectory.append(obs.copy())
-            if np.all(done):
+                goal_t = torch.as_tensor(np.asarray(job.goal_obs, np.float32), device=device).expand(job.episodes, -1)
+                goal_rows.append(goal_t)
+                z_parts.append(None if state_dependent else model.infer_z_from_goal(goal_t))
+            else:
+                goal_rows.append(None)
+                z_parts.append(job.z.to(device).expand(job.episodes, -1))
+        bounds = np.cumsum([0] + [job.episodes for job in jobs])
+        fixed_z = None if any(part is None for part in z_parts) else torch.cat(z_parts)
+        returns = [np.zeros(job.episodes) for job in jobs]
+        trajectories = [[o.copy()] for o in obs] if record else None
+        step_rewards = [[] for _ in jobs]
+        for _ in range(horizon):
+            obs_t = torch.as_tensor(np.concatenate(obs), device=device)
+            z_step = fixed_z
+            if z_step is None:  # HILP-style goal z = f(goal, current state): recomputed every step
+                z_step = torch.cat([part if part is not None else
+                                    model.infer_z_from_goal(goal_rows[k], obs=obs_t[bounds[k]:bounds[k + 1]])
+                                    for k, part in enumerate(z_parts)])
+            actions = model.act(obs_t, z_step).cpu().numpy()
+            finished = True
+            for k, (job, vec) in enumerate(zip(jobs, envs)):
+                obs[k], reward, done = vec.step(actions[bounds[k]:bounds[k + 1]])
+                if job.goal_obs is not None:
+                    reward = goal_reward(obs[k], job.goal_obs)
+                returns[k] += reward
+                if record:
+                    step_rewards[k].append(np.asarray(reward, dtype=np.float32))
+                    trajectories[k].append(obs[k].copy())
+                finished = finished and bool(np.all(done))
+            if finished:
                 break
-    success, distance = None, [None] * episodes
+    return [_rollout_result(domain, job, returns[k], obs[k],
+                            np.stack(trajectories[k], 1) if record else None,
+                            np.stack(step_rewards[k], 1) if record else None)
+            for k, job in enumerate(jobs)]
+
+
+def _rollout_result(domain: str, job: RolloutJob, returns: np.ndarray, final_obs: np.ndarray,
+                    trajectories: np.ndarray | None, rewards: np.ndarray | None) -> Rollout:
+    """Per-episode results of one job: return, and on the maze the final distance and goal success."""
+    is_goal = job.goal_obs is not None
+    kind = ("goal" if job.start == "default" else f"goal_{job.start}") if is_goal else "reward"
+    success, distance = None, [None] * job.episodes
     if domain == "point_mass_maze":
         from fbperl.envs.maze import REACH_TARGETS, goal_distance, goal_success
 
-        target = goal_obs[:2] if is_goal else REACH_TARGETS.get(task)
+        target = job.goal_obs[:2] if is_goal else REACH_TARGETS.get(job.task)
         if target is not None:
-            distance = [float(d) for d in np.atleast_1d(goal_distance(obs, target))]
+            distance = [float(d) for d in np.atleast_1d(goal_distance(final_obs, target))]
         if is_goal:
-            success = [float(goal_success(o, target)) for o in obs]
-    results = [EpisodeResult(task, kind, i, float(returns[i]), None if success is None else success[i], distance[i])
-               for i in range(episodes)]
-    traj = np.stack(trajectory, 1) if record else None
-    return Rollout(results, traj, np.stack(step_rewards, 1) if record else None)
+            success = [float(goal_success(o, target)) for o in final_obs]
+    results = [EpisodeResult(job.task, kind, i, float(returns[i]), None if success is None else success[i],
+                             distance[i]) for i in range(job.episodes)]
+    return Rollout(results, trajectories, rewards)
 
 
 def _episode_length(domain: str) -> int:
@@ -164,12 +217,11 @@ def evaluate(model, dataset: Dataset, domain: str, *, tasks: list[str] | None = 
 
 def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goals, workers, record, goal_starts):
     rows = labelled_indices(dataset, z_states, seed)
-    out: dict[str, Rollout] = {}
+    jobs: list[RolloutJob] = []
     for i, task in enumerate(tasks):
         if is_goal_task(task):
             continue
-        z = reward_task_z(model, dataset, task, rows)
-        out[task] = rollout(model, domain, task, episodes, seed=seed * 1000 + i, z=z, workers=workers, record=record)
+        jobs.append(RolloutJob(task, episodes, seed * 1000 + i, z=reward_task_z(model, dataset, task, rows)))
     if goals is None:
         goals = domain == "point_mass_maze" and tasks == list_tasks(domain)
     asked = [(start, t[len(prefix):]) for t in tasks for start, prefix in GOAL_STARTS.items() if t.startswith(prefix)]
@@ -182,14 +234,12 @@ def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goa
 
         for start, name in asked:
             if name not in GOALS:
-                from fbperl.errors import UnknownNameError
-
                 raise UnknownNameError("maze goal", name, GOALS)
             j = list(GOALS).index(name) + (0 if start == "default" else 100)
-            task = GOAL_STARTS[start] + name
-            out[task] = rollout(model, domain, task, max(1, episodes // 2), seed=seed * 1000 + 500 + j,
-                                goal_obs=goal_observation(GOALS[name]), workers=workers, record=record, start=start)
-    return out
+            jobs.append(RolloutJob(GOAL_STARTS[start] + name, max(1, episodes // 2), seed * 1000 + 500 + j,
+                                   goal_obs=goal_observation(GOALS[name]), start=start))
+    rollouts = rollout_jobs(model, domain, jobs, workers=workers, record=record)
+    return {job.task: ro for job, ro in zip(jobs, rollouts)}
 
 
 def summarise(rollouts: dict[str, Rollout]) -> dict[str, float]:

@@ -13,6 +13,7 @@ so a mass resting on the target with zero control earns 1 and full control scale
 from __future__ import annotations
 
 import collections
+import functools
 from pathlib import Path
 
 import fbperl.envs.simulator  # noqa: F401  (first: a clear error if dm_control cannot load)
@@ -89,9 +90,17 @@ class MazePhysics(mujoco.Physics):
         return float(np.linalg.norm(target_xyz - self.mass_position()))
 
 
-def load_physics() -> MazePhysics:
-    """Compile the maze MJCF with dm_control's shared skybox / visual / material assets."""
+@functools.lru_cache(maxsize=1)
+def _compiled_physics() -> MazePhysics:
+    """The maze MJCF compiled once per process (about 80 ms on one core), never stepped: a template."""
     return MazePhysics.from_xml_string(ASSET_PATH.read_text(), common.ASSETS)
+
+
+def load_physics() -> MazePhysics:
+    """A fresh maze physics (own MjModel and MjData): a copy of the once-compiled MJCF with dm_control's
+    shared skybox / visual / material assets. A copy equals a new compilation (a test steps both) and
+    costs a fraction of it, which matters to evaluations that build ~100 environments each time."""
+    return _compiled_physics().copy(share_model=False)
 
 
 class ReachTarget(base.Task):

@@ -5,8 +5,9 @@ Each environment holds a goal drawn uniformly over the free floor; the maze cont
 Gaussian noise of std ``noise`` is added to every action (clipped to [-1, 1]), and a new goal is drawn
 when the mass is within ``reached`` of it or after ``patience`` steps. No reward is used: the data is
 reward-free like every collector's, but unlike random or RND data its trajectories are purposeful and
-cross the doors (measured on 100k transitions: ~90 room changes with held random actions, thousands here).
-It is map-aware data, so it says nothing about exploration: label results obtained with it as such.
+cross the doors (measured on 100k transitions from starts anywhere: 368 room changes with noise 0.5,
+against 90 for random actions held 25 steps and 55 for RND). It is map-aware data, so it says nothing
+about exploration: label results obtained with it as such.
 """
 
 from __future__ import annotations
