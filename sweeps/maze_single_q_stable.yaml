@@ -1,4 +1,4 @@
-# Maze recipe, round 8: keeping single-Q FB's far-room returns. Two stabilisers of `fb` with one F head.
+# Maze recipe, round 8: keeping single-Q FB's far-room returns. Stabilisers of `fb` with one F head.
 #
 #   fbperl sweep sweeps/maze_single_q_stable.yaml --local --max-concurrent 2 --out runs/maze_single_q_stable
 #   fbperl report runs/maze_single_q_stable --out runs/maze_single_q_stable/report
@@ -8,8 +8,11 @@
 # as it lost the start room's target (945 -> 65). The recipe's fast settings (Polyak 0.05, actor lr 1e-3,
 # chosen in the first pilots for the start room) are the suspects: here each is set back to the
 # reference FB value, one at a time (Polyak 0.01; actor lr 1e-4), 3 seeds, 30k updates at batch 256.
+# Round 8b (variant q1k10polyak01, added after Polyak 0.01 alone kept the start room at 892-952 over
+# 10k-30k in seeds 0 and 1 but scored in no far room): the slow targets with 10-step transitions, whose
+# per-transition discount carries the value 10 steps per backup.
 name: maze_single_q_stable
-description: maze recipe round 8 - fb with q_heads=1, Polyak 0.01 or actor lr 1e-4, 3 seeds, 30k updates
+description: maze recipe round 8 - fb with q_heads=1, Polyak 0.01 (one-step or 10-step) or actor lr 1e-4, 3 seeds, 30k updates
 agents: [fb]
 domains: [point_mass_maze]
 datasets:
@@ -36,6 +39,7 @@ overrides:
 variants:
   q1polyak01: {polyak: 0.01}
   q1actor1e4: {lr_actor: 1.0e-4}
+  q1k10polyak01: {polyak: 0.01, transition_steps: 10}
 resources:
   cpus_per_run: 1
   max_retries: 1
