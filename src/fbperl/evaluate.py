@@ -238,7 +238,10 @@ def _evaluate_tasks(model, dataset, domain, tasks, episodes, seed, z_states, goa
             j = list(GOALS).index(name) + (0 if start == "default" else 100)
             jobs.append(RolloutJob(GOAL_STARTS[start] + name, max(1, episodes // 2), seed * 1000 + 500 + j,
                                    goal_obs=goal_observation(GOALS[name]), start=start))
-    rollouts = rollout_jobs(model, domain, jobs, workers=workers, record=record)
+    if workers:  # subprocess pools: one task at a time, or every task's pool would be alive at once
+        rollouts = [rollout_jobs(model, domain, [job], workers=workers, record=record)[0] for job in jobs]
+    else:
+        rollouts = rollout_jobs(model, domain, jobs, record=record)
     return {job.task: ro for job, ro in zip(jobs, rollouts)}
 
 

@@ -89,3 +89,19 @@ def test_maze_environments_from_the_compiled_template_equal_freshly_compiled_one
     other = make_env("point_mass_maze", "reach_bottom_left", seed=0)
     target = lambda e: e.physics.named.model.geom_pos["target"][:2].tolist()  # noqa: E731
     assert target(env) == [0.15, 0.15] and target(other) == [-0.15, -0.15]
+
+
+def test_evaluate_with_worker_pools_runs_tasks_one_at_a_time_with_the_same_results(tmp_path):
+    from fbperl.data import Dataset
+    from fbperl.data.collect import collect
+    from fbperl.evaluate import evaluate
+
+    data = Dataset.open(collect("point_mass_maze", "random", 200, tmp_path / "d", seed=0, episode_length=100,
+                                progress=False))
+    model = _model()
+    tasks = ["goal:top_left", "goal_anywhere:bottom_right"]
+    in_process = evaluate(model, data, "point_mass_maze", tasks=tasks, episodes=4, z_states=100, record=True)
+    pooled = evaluate(model, data, "point_mass_maze", tasks=tasks, episodes=4, z_states=100, record=True, workers=2)
+    assert list(in_process) == list(pooled) == tasks
+    for task in tasks:
+        np.testing.assert_allclose(pooled[task].trajectories, in_process[task].trajectories, atol=1e-5)
