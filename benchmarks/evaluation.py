@@ -16,7 +16,8 @@ and times, in alternating rounds of one run:
 - batched: ``rollout_jobs(jobs)`` (each job keeps its environments; one forward per step for all).
 
 It prints CPU seconds and env-steps per CPU second of each, their ratio, and checks that both give
-the same returns (to 1e-3 of a return out of 1000: the batched forward sums in another order). ``--quick``: 100-step episodes.
+the same returns (to 1e-3 of a return out of 1000: the batched forward sums in another order).
+``--quick``: 100-step episodes.
 """
 
 from __future__ import annotations

@@ -2,8 +2,9 @@
 and :func:`evaluate_run`, what ``fbperl eval`` calls on a saved run.
 
 All tasks' episodes run at once, each task in its own :class:`~fbperl.envs.VectorEnv`, and every
-step is one batched forward pass of the policy for all of them (:func:`rollout_jobs`). A task's z is inferred from a fixed, seeded set of labelled
-dataset states (SPEC section 7), so the same checkpoint and seed always give the same returns.
+step is one batched forward pass of the policy for all of them (:func:`rollout_jobs`). A task's z
+is inferred from a fixed, seeded set of labelled dataset states (SPEC section 7), so the same
+checkpoint and seed always give the same returns.
 """
 
 from __future__ import annotations

@@ -36,9 +36,11 @@ def test_batched_jobs_run_the_same_episodes_as_each_task_alone():
         np.testing.assert_array_equal(together.trajectories[:, 0], alone.trajectories[:, 0])  # same seeded starts
         np.testing.assert_allclose(together.trajectories, alone.trajectories, atol=1e-5)  # forward summation order
         np.testing.assert_allclose([r.ret for r in together.results], [r.ret for r in alone.results], atol=1e-4)
-        assert [(r.task, r.kind, r.episode) for r in together.results] == [(r.task, r.kind, r.episode) for r in alone.results]
+        labels = lambda ro: [(r.task, r.kind, r.episode) for r in ro.results]  # noqa: E731
+        assert labels(together) == labels(alone)
         assert together.trajectories.shape == (job.episodes, 61, 4) and together.rewards.shape == (job.episodes, 60)
-    assert {r.kind for r in batched[2].results} == {"goal"} and {r.kind for r in batched[3].results} == {"goal_anywhere"}
+    assert {r.kind for r in batched[2].results} == {"goal"}
+    assert {r.kind for r in batched[3].results} == {"goal_anywhere"}
     assert all(r.success in (0.0, 1.0) and r.distance > 0 for r in batched[3].results)
 
 

@@ -58,7 +58,8 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
     if algo == "waypoint" and spec.name != "point_mass_maze":
         from fbperl.errors import ConfigError
 
-        raise ConfigError(f"the waypoint collector drives the point-mass maze only (--domain point_mass_maze), not {domain}")
+        raise ConfigError("the waypoint collector drives the point-mass maze only (--domain point_mass_maze), "
+                          f"not {domain}")
     if algo in ("random", "waypoint"):
         return cls(spec.obs_dim, spec.action_dim, seed, build_config(cls.Config, options, algo))
     valid = {f.name for f in fields(cls.Config)}

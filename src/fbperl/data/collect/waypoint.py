@@ -53,7 +53,8 @@ class WaypointExplorer(Explorer):
         actions = np.empty((len(obs), self.action_dim), dtype=np.float32)
         for row, env_id in enumerate(env_ids):
             goal, spent = self._goals.get(env_id, (None, 0))
-            if goal is None or spent >= self.config.patience or np.linalg.norm(obs[row, :2] - goal) < self.config.reached:
+            reached = goal is not None and np.linalg.norm(obs[row, :2] - goal) < self.config.reached
+            if goal is None or reached or spent >= self.config.patience:
                 goal, spent = self._new_goal(), 0
             controller = MazeController(goal)  # stateless per call: waypoints are re-planned from the position
             action = controller.act(obs[row]) + self.config.noise * self.rng.standard_normal(self.action_dim)
