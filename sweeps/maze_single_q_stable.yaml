@@ -11,6 +11,8 @@
 # Round 8b (variant q1k10polyak01, added after Polyak 0.01 alone kept the start room at 892-952 over
 # 10k-30k in seeds 0 and 1 but scored in no far room): the slow targets with 10-step transitions, whose
 # per-transition discount carries the value 10 steps per backup.
+# Round 8c (variant q1k10polyak01b512, seeds 0-1 run): the same at batch 512, after 8b's far-room
+# returns at 10k were gone by 30k in all three seeds.
 name: maze_single_q_stable
 description: maze recipe round 8 - fb with q_heads=1, Polyak 0.01 (one-step or 10-step) or actor lr 1e-4, 3 seeds, 30k updates
 agents: [fb]
@@ -40,6 +42,7 @@ variants:
   q1polyak01: {polyak: 0.01}
   q1actor1e4: {lr_actor: 1.0e-4}
   q1k10polyak01: {polyak: 0.01, transition_steps: 10}
+  q1k10polyak01b512: {polyak: 0.01, transition_steps: 10, batch_size: 512}
 resources:
   cpus_per_run: 1
   max_retries: 1
