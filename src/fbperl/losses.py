@@ -147,12 +147,18 @@ def b_regulariser_loss(
     next_o_dot_z: torch.Tensor,
     discount: torch.Tensor | float,
     ridge: float = 0.0,
+    detach_reward: bool = False,
 ) -> torch.Tensor:
     """L_B = mean_i (F(s_i, a_i, z_i)^T z_i - [r_hat(s'_i) + gamma sg(O(s'_i, z_i)^T z_i)])^2.
 
-    The gradient flows into B through r_hat (not detached) and into F; O's term is detached.
+    The gradient flows into B through r_hat (SPEC/thesis) and into F; O's term is detached.
+    ``detach_reward``: r_hat is a constant too, so L_B trains F only (as controllable_agent's
+    implicit-reward Q-loss treats its reward).
     """
-    target = implicit_reward(next_backward, z, ridge) + discount * next_o_dot_z.detach()
+    reward = implicit_reward(next_backward, z, ridge)
+    if detach_reward:
+        reward = reward.detach()
+    target = reward + discount * next_o_dot_z.detach()
     return (f_dot_z.float() - target).pow(2).mean()
 
 

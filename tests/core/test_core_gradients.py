@@ -68,6 +68,23 @@ def test_b_regulariser_gradient_reaches_b_and_f_but_not_o():
     assert grad_norm(value) == 0  # O's target term is a stop-gradient
 
 
+def test_b_regulariser_with_detached_reward_trains_f_only_and_keeps_its_value():
+    agent = build("fbperl-reg")
+    model, value, batch = agent.model, agent.in_sample_value, make_batch()
+    z = agent.sample_z(batch.next_obs)
+    f_dot_z = (model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
+    next_b = model.backward_map(batch.next_obs)
+    next_o = (value(batch.next_obs, z) * z).sum(-1)
+    literal = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98)
+    zero_grads(model, value)
+    detached = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98, detach_reward=True)
+    detached.backward()
+    torch.testing.assert_close(detached, literal)  # same loss value, only the gradient's path differs
+    assert all(p.grad is None for p in model.backward_map.parameters())
+    assert grad_norm(model.forward_map) > 0
+    assert grad_norm(value) == 0
+
+
 def test_o_losses_give_f_no_gradient():
     """L_O (expectile along z) and the orthogonal regression of O on F train O only."""
     agent = build("fbperl-reg")

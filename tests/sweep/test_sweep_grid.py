@@ -117,6 +117,21 @@ def test_shipped_sweep_files_expand(tmp_path):
     assert (thesis.net, thesis.train.steps) == ("thesis", 1_000_000)
 
 
+def test_narrow_data_sweep_ablates_fbperl_reg_only_on_each_domains_narrow_dataset(tmp_path):
+    specs = expand(load_sweep(REPO / "sweeps" / "narrow_data.yaml"), tmp_path, data_root=tmp_path)
+    assert len(specs) == 60  # 2 domains x (4 baselines + 6 fbperl-reg variants) x 3 seeds
+    assert {(s.domain, s.dataset) for s in specs} == {("point_mass_maze", "narrow_rnd"), ("walker", "narrow_random")}
+    assert {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    resolved = {(s.domain, s.variant): resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain)
+                for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
+    maze = {variant: cfg for (domain, variant), cfg in resolved.items() if domain == "point_mass_maze"}
+    assert (maze["base"].agent.b_reg_coef, maze["base"].agent.o_orthogonal_coef) == (1.0, 0.0)  # thesis-literal
+    assert maze["o_orth"].agent.o_orthogonal_coef == 1.0 and maze["breg001"].agent.b_reg_coef == 0.01
+    assert maze["bdetach"].agent.b_reg_detach_reward and not maze["base"].agent.b_reg_detach_reward
+    assert maze["ridge"].agent.b_reg_ridge == 1e-3 and maze["base"].arch.b_input == "goal"
+    assert resolved[("walker", "base")].arch.b_input == "observation"
+
+
 def test_collect_start_is_one_name_or_per_domain():
     from fbperl.sweep.datasets import start_for
 

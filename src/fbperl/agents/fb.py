@@ -261,7 +261,8 @@ class FBAgent:
             term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
             next_o_dot_z = (self.in_sample_value(next_obs, z) * z).sum(-1)
-            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge)
+            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge,
+                                              a.b_reg_detach_reward)
             metrics["b_reg_loss"] = b_reg.detach()
             term = term + a.b_reg_coef * b_reg
         return term
