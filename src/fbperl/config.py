@@ -41,6 +41,9 @@ class AgentConfig:
     lr_actor: float = 1e-4
     batch_size: int = 512
     polyak: float = 0.01  # alpha: target <- (1 - alpha) target + alpha online
+    # >0 (FB family): evaluate and save a Polyak average of F, B and the actor, moved this far towards the
+    # online networks every update; 0 = act with the online networks (SPEC/thesis)
+    acting_ema: float = 0.0
     mix_ratio: float = 0.5  # P(z = B(s_random)) instead of z ~ N(0, I), per sample
     ortho_coef: float = 1.0  # orthonormality loss on B
     policy_noise: float = 0.2  # TD3 target smoothing sigma
@@ -424,6 +427,11 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"polyak={a.polyak} must be in (0, 1]")
     if not 0.0 <= a.mix_ratio <= 1.0:
         raise ConfigError(f"mix_ratio={a.mix_ratio} must be in [0, 1]")
+    if not 0.0 <= a.acting_ema <= 1.0:
+        raise ConfigError(f"acting_ema={a.acting_ema} must be in [0, 1]")
+    if a.acting_ema > 0 and a.algorithm != "fb":
+        raise ConfigError(f"acting_ema is for the FB family; {cfg.agent_name} (algorithm={a.algorithm}) "
+                          "acts with its online networks")
     if not 0.0 < a.expectile < 1.0:
         raise ConfigError(f"expectile={a.expectile} must be in (0, 1)")
     if a.q_heads not in (1, 2):

@@ -81,4 +81,4 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
     agent = make_agent(cfg, spec.obs_dim, spec.action_dim, discrete=spec.discrete, device=device,
                        domain=info["domain"])
     agent.load_state_dict(ckpt.load_checkpoint(path)["agent"])
-    return agent.model.eval(), info, cfg
+    return agent.acting_model.eval(), info, cfg

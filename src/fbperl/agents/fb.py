@@ -75,6 +75,8 @@ class FBAgent:
             self.value_regulariser.to(self.device)
         self.target_forward = frozen_copy(self.model.forward_map)
         self.target_backward = frozen_copy(self.model.backward_map)
+        # acting_ema > 0: a Polyak average of the whole inference model, the one evaluated and saved
+        self.ema_model = frozen_copy(self.model) if a.acting_ema > 0 else None
 
         fb_params = list(self.model.forward_map.parameters()) + list(self.model.backward_map.parameters())
         if self.in_sample_value is not None:
@@ -100,6 +102,11 @@ class FBAgent:
         self._untried: set[str] = set()  # compiled functions not yet run once (a failure falls back)
         if cfg.train.compile:
             self._compile()
+
+    @property
+    def acting_model(self) -> FBModel:
+        """The inference model that is evaluated and saved: the online one, or its average (``acting_ema``)."""
+        return self.ema_model if self.ema_model is not None else self.model
 
     # -- compile ------------------------------------------------------------------------------
     def _compile(self) -> None:
@@ -307,6 +314,9 @@ class FBAgent:
         for online, target in ((self.model.forward_map, self.target_forward),
                                (self.model.backward_map, self.target_backward)):
             torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), alpha)
+        if self.ema_model is not None:
+            torch._foreach_lerp_(list(self.ema_model.parameters()), list(self.model.parameters()),
+                                 self.cfg.agent.acting_ema)
 
     # -- persistence --------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -320,6 +330,8 @@ class FBAgent:
             "generator": self.generator.get_state(),
             "step": self.step,
         }
+        if self.ema_model is not None:
+            state["ema_model"] = self.ema_model.state_dict()
         if self.actor_optimizer is not None:
             state["actor_optimizer"] = self.actor_optimizer.state_dict()
         if self.in_sample_value is not None:
@@ -340,6 +352,8 @@ class FBAgent:
             scheduler.load_state_dict(s)
         self.generator.set_state(state["generator"])
         self.step = state["step"]
+        if self.ema_model is not None:
+            self.ema_model.load_state_dict(state["ema_model"])
         if self.actor_optimizer is not None:
             self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         if self.in_sample_value is not None:

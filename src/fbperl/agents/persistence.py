@@ -10,6 +10,11 @@ class NamedStateMixin:
     _MODULES: tuple[str, ...] = ()
     _OPTIMIZERS: tuple[str, ...] = ()
 
+    @property
+    def acting_model(self):
+        """The inference model that is evaluated and saved: the online one."""
+        return self.model
+
     def state_dict(self) -> dict:
         """Everything needed to continue training exactly."""
         state = {"model": self.model.state_dict(), "generator": self.generator.get_state(), "step": self.step}

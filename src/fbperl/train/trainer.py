@@ -122,7 +122,7 @@ class Trainer:
             finally:
                 bar.close()
                 self.sinks.close()
-            self.agent.model.save(rundir.model_dir(self.run_dir))
+            self.agent.acting_model.save(rundir.model_dir(self.run_dir))
             rundir.update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
         return TrainResult(self.run_dir, "finished", self.step, self.last_scores, self.blowups)
 
@@ -210,7 +210,7 @@ class Trainer:
     def _rollouts(self, bar) -> dict:
         t = self.cfg.train
         bar.set_postfix_str("evaluating", refresh=True)
-        return evaluate(self.agent.model, self.dataset, self.domain, tasks=self.eval_tasks,
+        return evaluate(self.agent.acting_model, self.dataset, self.domain, tasks=self.eval_tasks,
                         episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
                         goals=evaluates_goals(self.domain), workers=t.eval_workers,
                         goal_starts=goal_starts(t.eval_goal_starts))

@@ -1,0 +1,114 @@
+"""``acting_ema``: the FB family's optional Polyak-averaged inference model, the one evaluated and saved."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+
+from fbperl.agents import config_for, make_agent, resolve_config
+from fbperl.agents.build import load_run_model
+from fbperl.batch import Batch
+from fbperl.config import set_key
+from fbperl.errors import ConfigError
+from fbperl.model import FBModel
+
+TINY = {"batch_size": 16, "preprocessor_hidden_dim": 32, "preprocessor_feature_dim": 16, "f_hidden_dim": 32,
+        "b_hidden_dim": 32, "actor_hidden_dim": 32, "z_dim": 8}
+
+
+def tiny_fb(seed: int = 0, **overrides):
+    cfg = config_for("fb", "demo")
+    for key, value in {**TINY, "seed": seed, **overrides}.items():
+        set_key(cfg, key, value)
+    return make_agent(cfg, 24, 6)
+
+
+def batch(seed: int) -> Batch:
+    g = torch.Generator().manual_seed(seed)
+    return Batch(obs=torch.randn(16, 24, generator=g), action=torch.rand(16, 6, generator=g) * 2 - 1,
+                 next_obs=torch.randn(16, 24, generator=g), discount=torch.ones(16))
+
+
+def flat(module: torch.nn.Module) -> torch.Tensor:
+    return torch.cat([p.detach().reshape(-1) for p in module.parameters()])
+
+
+def test_off_by_default_the_online_model_acts():
+    agent = tiny_fb()
+    assert agent.ema_model is None and agent.acting_model is agent.model
+
+
+def test_the_average_follows_its_recurrence_and_leaves_training_unchanged():
+    rate = 0.25
+    plain, averaged = tiny_fb(), tiny_fb(acting_ema=rate)
+    expected = flat(averaged.model)  # the average starts at the initial weights
+    torch.testing.assert_close(flat(averaged.acting_model), expected, rtol=0, atol=0)
+    for step in range(3):
+        plain.update(batch(step))
+        averaged.update(batch(step))
+        expected = (1 - rate) * expected + rate * flat(averaged.model)
+        torch.testing.assert_close(flat(averaged.acting_model), expected)
+    # the online networks train exactly as without the average
+    torch.testing.assert_close(plain.parameters_vector(), averaged.parameters_vector(), rtol=0, atol=0)
+    assert not torch.equal(flat(averaged.acting_model), flat(averaged.model))
+    assert all(not p.requires_grad for p in averaged.acting_model.parameters())
+
+
+def test_rate_one_is_the_online_model():
+    agent = tiny_fb(acting_ema=1.0)
+    agent.update(batch(0))
+    torch.testing.assert_close(flat(agent.acting_model), flat(agent.model), rtol=0, atol=0)
+
+
+def test_the_average_resumes_exactly():
+    first = tiny_fb(acting_ema=0.1)
+    for step in range(2):
+        first.update(batch(step))
+    buffer = io.BytesIO()
+    torch.save(first.state_dict(), buffer)
+    buffer.seek(0)
+    second = tiny_fb(seed=1, acting_ema=0.1)
+    second.load_state_dict(torch.load(buffer, weights_only=False))
+    for agent in (first, second):
+        agent.update(batch(5))
+    torch.testing.assert_close(flat(first.acting_model), flat(second.acting_model), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("value, message", [(1.5, r"acting_ema=1.5 must be in \[0, 1\]"),
+                                            (-0.1, r"acting_ema=-0.1 must be in \[0, 1\]")])
+def test_out_of_range_rates_are_refused(value, message):
+    with pytest.raises(ConfigError, match=message):
+        resolve_config("fb", overrides=[f"acting_ema={value}"])
+
+
+def test_agents_outside_the_fb_family_refuse_it():
+    with pytest.raises(ConfigError, match="acting_ema is for the FB family; hilp"):
+        resolve_config("hilp", overrides=["acting_ema=0.01"])
+
+
+@pytest.fixture(scope="module")
+def maze_data(tmp_path_factory):
+    from fbperl.data.collect import collect
+
+    path = tmp_path_factory.mktemp("ema-data") / "maze-random"
+    collect("point_mass_maze", "random", 1000, path, seed=0, progress=False)
+    return path
+
+
+def test_training_evaluates_and_saves_the_average(maze_data, tmp_path):
+    from fbperl.train import train
+
+    cfg = resolve_config("fb", overrides=["net=demo", "steps=30", "batch_size=32", "acting_ema=0.05", "eval_every=30",
+                                          "eval_episodes=1", "checkpoint_every=30", "log_every=10", "device=cpu",
+                                          "eval_goal_starts=default"], domain="point_mass_maze")
+    run = tmp_path / "run"
+    train(cfg, maze_data, run, progress=False, tensorboard=False)
+    state = torch.load(next((run / "checkpoints").glob("step_*.pt")), weights_only=False)["agent"]
+    saved = dict(FBModel.load(run / "model").named_parameters())
+    from_checkpoint, _, _ = load_run_model(run, checkpoint="30")
+    for name, value in from_checkpoint.named_parameters():
+        assert torch.equal(saved[name], value)  # model/ and the checkpoint's acting model agree
+        assert torch.equal(saved[name], state["ema_model"][name])  # ... and both are the average
+    assert any(not torch.equal(state["model"][name], state["ema_model"][name]) for name in saved)
