@@ -11,8 +11,8 @@
 # shorter one keeps the early behaviour: discount 0.97 per 10-step transition (~330 steps; the farthest
 # target, ~435 steps away at full speed, still weighs 0.97^44 = 0.26), and 20-step transitions at 0.97
 # (~660 steps, half the backups per path).
-# Round 10b (variant k10g97mix10, run into its own folder after the first two): 0.97 per 10-step
-# transition with round 9's goal-like training z (mix_ratio 1.0).
+# Round 10b (variant k20g97mix10, run into its own folder after the first two): 0.97 per 20-step
+# transition, the better of the two on final returns, with round 9's goal-like training z (mix_ratio 1.0).
 name: maze_horizon
 description: maze recipe round 10 - single-Q fb, Polyak 0.01, 10- or 20-step transitions at discount 0.97 per transition, 3 seeds
 agents: [fb]
@@ -42,7 +42,7 @@ overrides:
 variants:
   k10g97: {discount: 0.97}
   k20g97: {discount: 0.97, transition_steps: 20}
-  k10g97mix10: {discount: 0.97, mix_ratio: 1.0}
+  k20g97mix10: {discount: 0.97, transition_steps: 20, mix_ratio: 1.0}
 resources:
   cpus_per_run: 1
   max_retries: 1
