@@ -18,7 +18,7 @@ from typing import Any
 from fbperl.data.collect.base import Explorer, build_config
 from fbperl.data.collect.loop import EpisodePlan, run_collection
 from fbperl.data.writer import DatasetWriter
-from fbperl.errors import Interrupted
+from fbperl.errors import ConfigError, Interrupted
 from fbperl.registry import Registry
 
 log = logging.getLogger(__name__)
@@ -55,11 +55,9 @@ def make_explorer(algo: str, domain: str, seed: int, options: dict[str, Any] | N
 
     spec = domain_spec(domain)
     cls = explorer_class(algo)
-    if algo == "waypoint" and spec.name != "point_mass_maze":
-        from fbperl.errors import ConfigError
-
-        raise ConfigError("the waypoint collector drives the point-mass maze only (--domain point_mass_maze), "
-                          f"not {domain}")
+    if cls.domains is not None and spec.name not in cls.domains:
+        raise ConfigError(f"the {algo} collector drives the point-mass maze only "
+                          f"(--domain {' or '.join(cls.domains)}), not {domain}")
     if algo in ("random", "waypoint"):
         return cls(spec.obs_dim, spec.action_dim, seed, build_config(cls.Config, options, algo))
     valid = {f.name for f in fields(cls.Config)}

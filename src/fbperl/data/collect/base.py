@@ -23,6 +23,7 @@ class Explorer:
 
     name = "base"
     Config: type = object
+    domains: tuple[str, ...] | None = None  # the domains it can drive (None: any)
 
     def __init__(self, obs_dim: int, action_dim: int, seed: int, config: Any = None):
         self.obs_dim, self.action_dim = obs_dim, action_dim

@@ -30,9 +30,10 @@ class WaypointConfig:
 class WaypointExplorer(Explorer):
     name = "waypoint"
     Config = WaypointConfig
+    domains = ("point_mass_maze",)
 
     def __init__(self, obs_dim: int, action_dim: int, seed: int, config: WaypointConfig | None = None):
-        super().__init__(obs_dim, action_dim, seed, config or WaypointConfig())  # the maze: make_explorer checks
+        super().__init__(obs_dim, action_dim, seed, config or WaypointConfig())
         if self.config.noise < 0 or self.config.reached <= 0 or self.config.patience < 1:
             raise ConfigError("waypoint collector options: noise >= 0, reached > 0 and patience >= 1 are required")
         self._goals: dict[int, tuple[np.ndarray, int]] = {}  # env id -> (goal xy, steps spent on it)
