@@ -126,3 +126,20 @@ def test_ray_path_without_ray_names_the_extra(root, monkeypatch):
         run_sweep(write_sweep(root), SweepOptions(echo=lambda _: None))
     assert str(info.value) == "fbperl sweep on a cluster needs the optional package 'ray': pip install 'fbperl[ray]'"
     assert not (root / "sweep").exists()
+
+
+def test_local_threads_follow_cpus_per_run_when_given(root):
+    """--local: an explicit cpus_per_run (the file's or --cpus-per-run) is each run's torch threads; unset,
+    one run in this process uses every core (threads=0) and N worker processes share them."""
+    def threads() -> set[str]:
+        found = {line.split(" threads=")[1].split()[0] for line in fakes.calls(root) if line.startswith("train")}
+        (root / "calls.log").unlink()
+        return found
+
+    run_sweep(write_sweep(root), options())
+    assert threads() == {"0"}
+    path = write_sweep(root, resources={"cpus_per_run": 1})
+    run_sweep(path, options(out=root / "from_file"))
+    assert threads() == {"1"}
+    run_sweep(path, options(out=root / "from_cli", cpus_per_run=2, max_concurrent=2))
+    assert threads() == {"2"}

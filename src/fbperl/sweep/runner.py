@@ -147,6 +147,8 @@ def _resources(grid: SweepGrid, options: SweepOptions) -> dict[str, Any]:
     resources = {"max_concurrent": pick("max_concurrent", 1 if options.local else None),
                  "cpus_per_run": float(pick("cpus_per_run", 1)), "gpus_per_run": pick("gpus_per_run", None),
                  "max_retries": int(pick("max_retries", 3))}
+    explicit_cpus = options.cpus_per_run is not None or file.get("cpus_per_run") is not None
+    resources["local_threads"] = max(1, int(resources["cpus_per_run"])) if explicit_cpus else None
     if resources["max_concurrent"] is not None and int(resources["max_concurrent"]) < 1:
         raise ConfigError(f"--max-concurrent must be at least 1, got {resources['max_concurrent']}")
     if resources["cpus_per_run"] <= 0:
@@ -203,12 +205,15 @@ def _execute(todo: list[RunSpec], manifest: Manifest, outcome: SweepOutcome, res
     if options.local:
         workers = int(resources["max_concurrent"] or 1)
         device = "cpu" if resources["gpus_per_run"] is not None and float(resources["gpus_per_run"]) == 0 else None
-        ctx.runtime_overrides = _runtime_overrides(None, device)
+        # threads: --cpus-per-run (or the file's cpus_per_run) when given; else all cores for one run in
+        # this process, and an equal share of them for each of N worker processes
+        threads = resources["local_threads"]
+        ctx.runtime_overrides = _runtime_overrides(threads, device)
         if workers == 1:
             backends.run_sequential(todo, ctx, on_start, on_done)
             return
         cores = psutil.cpu_count(logical=False) or os.cpu_count() or 1
-        ctx.runtime_overrides = _runtime_overrides(max(1, cores // workers), device)
+        ctx.runtime_overrides = _runtime_overrides(threads or max(1, cores // workers), device)
         backends.run_processes(todo, ctx, workers, on_start, on_done)
         return
     ray, owned = backends.connect_ray(options.address)
