@@ -115,6 +115,9 @@ class NetworkConfig:
     # training data's statistics inside F, B, actor and O; feed B only the domain's goal space (maze: x, y)
     obs_norm: bool = False
     b_input: Literal["observation", "goal"] = "observation"
+    # B on random Fourier features of its (normalised, goal-space) input: 0 = off; scale = the frequencies' std
+    b_fourier_features: int = 0
+    b_fourier_scale: float = 1.0
 
 
 @dataclass
@@ -421,6 +424,10 @@ def validate(cfg: Config) -> None:
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"{key}={value} must be positive")
+    if n.b_fourier_features < 0:
+        raise ConfigError(f"b_fourier_features={n.b_fourier_features} must be 0 (off) or positive")
+    if not n.b_fourier_scale > 0:
+        raise ConfigError(f"b_fourier_scale={n.b_fourier_scale} must be positive")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
     if not 0.0 < a.polyak <= 1.0:

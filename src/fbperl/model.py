@@ -23,7 +23,7 @@ from torch import nn
 from fbperl.config import NetworkConfig
 from fbperl.errors import CheckpointError, ConfigError
 from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
-from fbperl.nets.inputs import set_input_statistics, with_input
+from fbperl.nets.inputs import set_input_statistics, with_fourier, with_input
 from fbperl.nets.mlp import project_to_sphere
 from fbperl.rundir import MODEL_JSON, MODEL_WEIGHTS, read_model_class
 
@@ -101,6 +101,7 @@ def build_backward(spec: ModelSpec) -> nn.Module:
     else:
         def make(obs_dim):
             return BackwardTransformer(obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers, a.b_heads, a.b_dropout)
+    make = with_fourier(make, a.b_fourier_features, a.b_fourier_scale)
     return with_input(make, spec.obs_dim, spec.b_input_indices, a.obs_norm)
 
 

@@ -13,7 +13,7 @@ from fbperl.agents import config_for, make_agent
 from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError
 from fbperl.model import FBModel, ModelSpec
-from fbperl.nets.inputs import ObservationInput, WithInput
+from fbperl.nets.inputs import Featurised, FourierFeatures, ObservationInput, WithInput
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -62,6 +62,54 @@ def test_goal_space_b_reads_position_only_and_goal_z_ignores_velocity():
     z1 = model.infer_z_from_rewards(torch.cat([at_rest, other]), torch.tensor([1.0, 0.0]))
     z2 = model.infer_z_from_rewards(torch.cat([moving, other]), torch.tensor([1.0, 0.0]))
     assert torch.allclose(z1, z2)
+
+
+def test_fourier_features_are_the_sines_and_cosines_of_fixed_gaussian_projections():
+    layer = FourierFeatures(2, 3, scale=2.0, seed=5)
+    w = layer.frequencies
+    assert w.shape == (2, 3) and torch.equal(w, FourierFeatures(2, 3, scale=2.0, seed=5).frequencies)
+    assert torch.allclose(FourierFeatures(2, 3, scale=1.0, seed=5).frequencies * 2.0, w)
+    x = torch.tensor([[0.25, -0.5], [0.0, 0.0]])
+    angle = 2 * np.pi * (x[:, :1] * w[0] + x[:, 1:] * w[1])
+    out = layer(x)
+    assert layer.out_dim == 6 and out.shape == (2, 6)
+    assert torch.allclose(out, torch.cat([angle.sin(), angle.cos()], dim=-1), atol=1e-6)
+    assert torch.equal(out[1], torch.tensor([0.0, 0, 0, 1, 1, 1]))  # x = 0: sin 0, cos 0
+    with pytest.raises(ValueError, match="n >= 1 and scale > 0"):
+        FourierFeatures(2, 0, 1.0)
+
+
+def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_path):
+    cfg = config_for("fb", "demo")
+    cfg.arch.obs_norm, cfg.arch.b_input = True, "goal"
+    cfg.arch.b_fourier_features, cfg.arch.b_fourier_scale = 16, 3.0
+    mean = np.array([0.1, -0.1, 0.0, 0.0], np.float32)
+    std = np.array([0.2, 0.1, 0.01, 0.02], np.float32)
+    agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(mean, std))
+    b = agent.model.backward_map
+    assert isinstance(b, WithInput) and isinstance(b.net, Featurised)
+    assert b.net.net.net[0].in_features == 32  # B's first layer sees the 2 x 16 features of (x, y)
+    assert isinstance(agent.target_backward.net, Featurised)
+    assert torch.equal(agent.target_backward.net.features.frequencies, b.net.features.frequencies)
+    obs = torch.tensor([[0.3, 0.1, 0.05, 0.0], [-0.1, -0.2, 0.0, 0.03]])
+    standardised = (obs[:, :2] - torch.tensor(mean[:2])) / torch.tensor(std[:2])
+    b.eval()
+    assert torch.allclose(b(obs), b.net.net(b.net.features(standardised)), atol=1e-6)
+    agent.model.eval()
+    z = agent.model.infer_z_from_goal(obs)
+    expected = agent.model.act(obs, z)
+    agent.model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert loaded.spec.arch.b_fourier_features == 16 and loaded.spec.arch.b_fourier_scale == 3.0
+    assert torch.equal(loaded.backward_map.net.features.frequencies, b.net.features.frequencies)
+    assert torch.equal(loaded.act(obs, loaded.infer_z_from_goal(obs)), expected)
+
+
+@pytest.mark.parametrize("key, value, message", [("b_fourier_features", -1, "must be 0 \\(off\\) or positive"),
+                                                 ("b_fourier_scale", 0.0, "must be positive")])
+def test_fourier_keys_are_checked(key, value, message):
+    with pytest.raises(ConfigError, match=f"{key}={value} {message}"):
+        resolve_config("fb", overrides=["net=demo", f"{key}={value}"])
 
 
 def test_goal_space_needs_a_domain_that_has_one():
