@@ -11,10 +11,11 @@
 # bottom-left) they learnt. That is what a successor measure smoothed across the walls predicts: B, a
 # small MLP on the 2-d position, is biased towards smooth functions, so F.B(g) cannot drop sharply between
 # the two sides of a divider. Random Fourier features of the (standardised) position let it: 64
-# frequencies, at two scales (std 1 and 3 in standardised units; the maze is ~3.6 standard deviations
-# wide). Otherwise round 10's setting (20-step transitions, discount 0.97, single-Q fb, net=demo).
+# frequencies at scale 1 (std of the frequencies, in standardised units; the maze is ~3.6 standard
+# deviations wide). Otherwise round 10's setting (20-step transitions, discount 0.97, single-Q fb, net=demo).
+# A scale-3 variant was in this file when the sweep started; it was dropped unrun for round 15's CPU time.
 name: maze_fourier
-description: maze recipe round 14 - single-Q fb on 20-step transitions at 0.97, B on 64 Fourier features of the position at scale 1 or 3, 3 seeds
+description: maze recipe round 14 - single-Q fb on 20-step transitions at 0.97, B on 64 Fourier features of the position at scale 1, 3 seeds
 agents: [fb]
 domains: [point_mass_maze]
 datasets:
@@ -43,7 +44,6 @@ overrides:
   device: cpu
 variants:
   ff64s1: {b_fourier_scale: 1.0}
-  ff64s3: {b_fourier_scale: 3.0}
 resources:
   cpus_per_run: 1
   max_retries: 1
