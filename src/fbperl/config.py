@@ -44,6 +44,9 @@ class AgentConfig:
     # >0 (FB family): evaluate and save a Polyak average of F, B and the actor, moved this far towards the
     # online networks every update; 0 = act with the online networks (SPEC/thesis)
     acting_ema: float = 0.0
+    # >0 (FB family): from this update on, evaluate and save the uniform average of F, B and the actor
+    # after every update since (stochastic weight averaging, Izmailov et al. 2018); 0 = off
+    acting_average_from: int = 0
     mix_ratio: float = 0.5  # P(z = B(s_random)) instead of z ~ N(0, I), per sample
     ortho_coef: float = 1.0  # orthonormality loss on B
     policy_noise: float = 0.2  # TD3 target smoothing sigma
@@ -439,6 +442,13 @@ def validate(cfg: Config) -> None:
     if a.acting_ema > 0 and a.algorithm != "fb":
         raise ConfigError(f"acting_ema is for the FB family; {cfg.agent_name} (algorithm={a.algorithm}) "
                           "acts with its online networks")
+    if a.acting_average_from < 0:
+        raise ConfigError(f"acting_average_from={a.acting_average_from} must be 0 (off) or an update number")
+    if a.acting_average_from > 0 and a.algorithm != "fb":
+        raise ConfigError(f"acting_average_from is for the FB family; {cfg.agent_name} (algorithm={a.algorithm}) "
+                          "acts with its online networks")
+    if a.acting_average_from > 0 and a.acting_ema > 0:
+        raise ConfigError("acting_ema and acting_average_from are two ways to average the acting model; set one")
     if not 0.0 < a.expectile < 1.0:
         raise ConfigError(f"expectile={a.expectile} must be in (0, 1)")
     if a.q_heads not in (1, 2):

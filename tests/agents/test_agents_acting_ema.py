@@ -1,4 +1,5 @@
-"""``acting_ema``: the FB family's optional Polyak-averaged inference model, the one evaluated and saved."""
+"""``acting_ema`` and ``acting_average_from``: the FB family's optional averaged inference model (a Polyak
+average, or the uniform average since an update), the one evaluated and saved."""
 
 from __future__ import annotations
 
@@ -97,10 +98,11 @@ def maze_data(tmp_path_factory):
     return path
 
 
-def test_training_evaluates_and_saves_the_average(maze_data, tmp_path):
+@pytest.mark.parametrize("average", ["acting_ema=0.05", "acting_average_from=10"])
+def test_training_evaluates_and_saves_the_average(maze_data, tmp_path, average):
     from fbperl.train import train
 
-    cfg = resolve_config("fb", overrides=["net=demo", "steps=30", "batch_size=32", "acting_ema=0.05", "eval_every=30",
+    cfg = resolve_config("fb", overrides=["net=demo", "steps=30", "batch_size=32", average, "eval_every=30",
                                           "eval_episodes=1", "checkpoint_every=30", "log_every=10", "device=cpu",
                                           "eval_goal_starts=default"], domain="point_mass_maze")
     run = tmp_path / "run"
@@ -112,3 +114,45 @@ def test_training_evaluates_and_saves_the_average(maze_data, tmp_path):
         assert torch.equal(saved[name], value)  # model/ and the checkpoint's acting model agree
         assert torch.equal(saved[name], state["ema_model"][name])  # ... and both are the average
     assert any(not torch.equal(state["model"][name], state["ema_model"][name]) for name in saved)
+
+
+# -- acting_average_from: the uniform (stochastic-weight) average since an update -----------------------
+
+def test_uniform_average_is_the_mean_of_the_online_models_since_its_first_update():
+    plain, averaged = tiny_fb(), tiny_fb(acting_average_from=2)
+    snapshots = []
+    for step in range(5):
+        plain.update(batch(step))
+        averaged.update(batch(step))
+        if step == 0:  # update 1 is before the average starts: the online model acts
+            assert averaged.average_count == 0 and averaged.acting_model is averaged.model
+        if step >= 1:  # updates 2, 3, ... join it
+            snapshots.append(flat(averaged.model))
+            torch.testing.assert_close(flat(averaged.acting_model), torch.stack(snapshots).mean(0))
+    assert averaged.average_count == 4
+    torch.testing.assert_close(plain.parameters_vector(), averaged.parameters_vector(), rtol=0, atol=0)
+    assert not torch.equal(flat(averaged.acting_model), flat(averaged.model))
+
+
+def test_uniform_average_resumes_exactly():
+    first = tiny_fb(acting_average_from=1)
+    for step in range(3):
+        first.update(batch(step))
+    buffer = io.BytesIO()
+    torch.save(first.state_dict(), buffer)
+    buffer.seek(0)
+    second = tiny_fb(seed=1, acting_average_from=1)
+    second.load_state_dict(torch.load(buffer, weights_only=False))
+    assert second.average_count == 3
+    for agent in (first, second):
+        agent.update(batch(7))
+    torch.testing.assert_close(flat(first.acting_model), flat(second.acting_model), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("agent, overrides, message", [
+    ("fb", ["acting_average_from=-1"], r"acting_average_from=-1 must be 0 \(off\) or an update number"),
+    ("fb", ["acting_average_from=10", "acting_ema=0.01"], "acting_ema and acting_average_from are two ways"),
+    ("hilp", ["acting_average_from=10"], "acting_average_from is for the FB family; hilp")])
+def test_uniform_average_settings_are_checked(agent, overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        resolve_config(agent, overrides=overrides)

@@ -75,8 +75,10 @@ class FBAgent:
             self.value_regulariser.to(self.device)
         self.target_forward = frozen_copy(self.model.forward_map)
         self.target_backward = frozen_copy(self.model.backward_map)
-        # acting_ema > 0: a Polyak average of the whole inference model, the one evaluated and saved
-        self.ema_model = frozen_copy(self.model) if a.acting_ema > 0 else None
+        # acting_ema > 0: a Polyak average of the whole inference model, the one evaluated and saved;
+        # acting_average_from > 0: the uniform average of the online models since that update
+        self.ema_model = frozen_copy(self.model) if a.acting_ema > 0 or a.acting_average_from > 0 else None
+        self.average_count = 0  # online models in the uniform average (acting_average_from)
 
         fb_params = list(self.model.forward_map.parameters()) + list(self.model.backward_map.parameters())
         if self.in_sample_value is not None:
@@ -105,8 +107,11 @@ class FBAgent:
 
     @property
     def acting_model(self) -> FBModel:
-        """The inference model that is evaluated and saved: the online one, or its average (``acting_ema``)."""
-        return self.ema_model if self.ema_model is not None else self.model
+        """The inference model that is evaluated and saved: the online one, or its average (``acting_ema``,
+        or ``acting_average_from`` once that update is done)."""
+        if self.ema_model is None or (self.cfg.agent.acting_average_from > 0 and self.average_count == 0):
+            return self.model
+        return self.ema_model
 
     # -- compile ------------------------------------------------------------------------------
     def _compile(self) -> None:
@@ -314,9 +319,15 @@ class FBAgent:
         for online, target in ((self.model.forward_map, self.target_forward),
                                (self.model.backward_map, self.target_backward)):
             torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), alpha)
-        if self.ema_model is not None:
+        if self.ema_model is None:
+            return
+        a = self.cfg.agent
+        if a.acting_ema > 0:
+            torch._foreach_lerp_(list(self.ema_model.parameters()), list(self.model.parameters()), a.acting_ema)
+        elif self.step + 1 >= a.acting_average_from:  # this update's online model joins the uniform average
+            self.average_count += 1
             torch._foreach_lerp_(list(self.ema_model.parameters()), list(self.model.parameters()),
-                                 self.cfg.agent.acting_ema)
+                                 1.0 / self.average_count)
 
     # -- persistence --------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -332,6 +343,7 @@ class FBAgent:
         }
         if self.ema_model is not None:
             state["ema_model"] = self.ema_model.state_dict()
+            state["average_count"] = self.average_count
         if self.actor_optimizer is not None:
             state["actor_optimizer"] = self.actor_optimizer.state_dict()
         if self.in_sample_value is not None:
@@ -354,6 +366,7 @@ class FBAgent:
         self.step = state["step"]
         if self.ema_model is not None:
             self.ema_model.load_state_dict(state["ema_model"])
+            self.average_count = int(state.get("average_count", 0))
         if self.actor_optimizer is not None:
             self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         if self.in_sample_value is not None:
