@@ -63,17 +63,19 @@ def test_rate_one_is_the_online_model():
     torch.testing.assert_close(flat(agent.acting_model), flat(agent.model), rtol=0, atol=0)
 
 
-def test_the_average_resumes_exactly():
-    first = tiny_fb(acting_ema=0.1)
-    for step in range(2):
+@pytest.mark.parametrize("average", [{"acting_ema": 0.1}, {"acting_average_from": 1}])
+def test_the_average_resumes_exactly(average):
+    first = tiny_fb(**average)
+    for step in range(3):
         first.update(batch(step))
     buffer = io.BytesIO()
     torch.save(first.state_dict(), buffer)
     buffer.seek(0)
-    second = tiny_fb(seed=1, acting_ema=0.1)
+    second = tiny_fb(seed=1, **average)
     second.load_state_dict(torch.load(buffer, weights_only=False))
+    assert second.average_count == (3 if "acting_average_from" in average else 0)
     for agent in (first, second):
-        agent.update(batch(5))
+        agent.update(batch(7))
     torch.testing.assert_close(flat(first.acting_model), flat(second.acting_model), rtol=0, atol=0)
 
 
@@ -132,21 +134,6 @@ def test_uniform_average_is_the_mean_of_the_online_models_since_its_first_update
     assert averaged.average_count == 4
     torch.testing.assert_close(plain.parameters_vector(), averaged.parameters_vector(), rtol=0, atol=0)
     assert not torch.equal(flat(averaged.acting_model), flat(averaged.model))
-
-
-def test_uniform_average_resumes_exactly():
-    first = tiny_fb(acting_average_from=1)
-    for step in range(3):
-        first.update(batch(step))
-    buffer = io.BytesIO()
-    torch.save(first.state_dict(), buffer)
-    buffer.seek(0)
-    second = tiny_fb(seed=1, acting_average_from=1)
-    second.load_state_dict(torch.load(buffer, weights_only=False))
-    assert second.average_count == 3
-    for agent in (first, second):
-        agent.update(batch(7))
-    torch.testing.assert_close(flat(first.acting_model), flat(second.acting_model), rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("agent, overrides, message", [
