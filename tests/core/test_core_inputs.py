@@ -179,9 +179,10 @@ def test_dataset_statistics_match_numpy(tmp_path):
                                rtol=1e-5, atol=1e-7)
 
 
-def test_hilp_refuses_the_fb_input_options():
+@pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8)])
+def test_hilp_refuses_the_fb_input_options(key, value):
     cfg = config_for("hilp", "demo")
-    cfg.arch.obs_norm = True
+    setattr(cfg.arch, key, value)
     with pytest.raises(ConfigError, match="FB-family"):
         make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze")
 

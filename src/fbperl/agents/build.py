@@ -26,8 +26,9 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
     if algorithm == "hilp":
         from fbperl.agents.hilp import HILPAgent
 
-        if cfg.arch.obs_norm or cfg.arch.b_input != "observation":
-            raise ConfigError("obs_norm and b_input=goal are options of the FB-family agents, not of hilp")
+        if cfg.arch.obs_norm or cfg.arch.b_input != "observation" or cfg.arch.b_fourier_features:
+            raise ConfigError("obs_norm, b_input=goal and b_fourier_features are options of the FB-family "
+                              "agents, not of hilp")
         return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
     if algorithm == "psm":
         from fbperl.agents.psm import PSMAgent as agent_class

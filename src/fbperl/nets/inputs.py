@@ -1,6 +1,6 @@
 """Fixed input maps of the networks: a goal-space selection, observation normalisation and Fourier features.
 
-Both are part of the model, not of the data pipeline, so that every caller -- the training agent,
+All are part of the model, not of the data pipeline, so that every caller -- the training agent,
 the targets, z inference, ``act`` and ``fbperl serve`` -- feeds raw observations and gets the same
 result. The statistics are buffers: frozen from the training dataset when a run starts, saved with
 the model's weights and restored by ``FBModel.load``.
