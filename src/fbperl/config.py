@@ -121,6 +121,9 @@ class NetworkConfig:
     # B on random Fourier features of its (normalised, goal-space) input: 0 = off; scale = the frequencies' std
     b_fourier_features: int = 0
     b_fourier_scale: float = 1.0
+    # F and the actor on random Fourier features of their (normalised) observation input; 0 = off
+    f_fourier_features: int = 0
+    f_fourier_scale: float = 1.0
 
 
 @dataclass
@@ -427,10 +430,12 @@ def validate(cfg: Config) -> None:
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"{key}={value} must be positive")
-    if n.b_fourier_features < 0:
-        raise ConfigError(f"b_fourier_features={n.b_fourier_features} must be 0 (off) or positive")
-    if not n.b_fourier_scale > 0:
-        raise ConfigError(f"b_fourier_scale={n.b_fourier_scale} must be positive")
+    for prefix in ("b", "f"):
+        features, scale = getattr(n, f"{prefix}_fourier_features"), getattr(n, f"{prefix}_fourier_scale")
+        if features < 0:
+            raise ConfigError(f"{prefix}_fourier_features={features} must be 0 (off) or positive")
+        if not scale > 0:
+            raise ConfigError(f"{prefix}_fourier_scale={scale} must be positive")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
     if not 0.0 < a.polyak <= 1.0:

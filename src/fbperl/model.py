@@ -79,6 +79,11 @@ def goal_space_indices(b_input: str, domain: str | None, obs_dim: int) -> list[i
     return list(spec.goal_indices)
 
 
+# F and the actor read the same Fourier features of the observation (``f_fourier_features``); their
+# frequencies are drawn from their own seed, so they differ from B's (seed 0) even at the same input size.
+F_FOURIER_SEED = 1
+
+
 def build_forward(spec: ModelSpec) -> nn.Module:
     a = spec.arch
     if a.f_arch == "mlp":
@@ -90,6 +95,7 @@ def build_forward(spec: ModelSpec) -> nn.Module:
             return ForwardTransformer(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
                                       a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, a.f_heads,
                                       a.f_dropout, tokens=a.f_tokens, heads=spec.q_heads)
+    make = with_fourier(make, a.f_fourier_features, a.f_fourier_scale, F_FOURIER_SEED)
     return with_input(make, spec.obs_dim, normalise=a.obs_norm)
 
 
@@ -113,6 +119,7 @@ def build_actor(spec: ModelSpec) -> nn.Module | None:
     def make(obs_dim):
         return Actor(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
                      a.preprocessor_feature_dim, a.actor_hidden_dim)
+    make = with_fourier(make, a.f_fourier_features, a.f_fourier_scale, F_FOURIER_SEED)
     return with_input(make, spec.obs_dim, normalise=a.obs_norm)
 
 

@@ -105,8 +105,41 @@ def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_pa
     assert torch.equal(loaded.act(obs, loaded.infer_z_from_goal(obs)), expected)
 
 
+def test_fourier_f_and_actor_read_features_of_the_normalised_observation_and_round_trip(tmp_path):
+    cfg = config_for("fb", "demo")
+    cfg.arch.obs_norm, cfg.arch.b_input = True, "goal"
+    cfg.arch.f_fourier_features, cfg.arch.f_fourier_scale = 8, 2.0
+    mean = np.array([0.1, -0.1, 0.0, 0.0], np.float32)
+    std = np.array([0.2, 0.1, 0.01, 0.02], np.float32)
+    agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(mean, std))
+    model = agent.model.eval()
+    f, actor = model.forward_map, model.actor
+    assert isinstance(f.net, Featurised) and isinstance(actor.net, Featurised)
+    assert not isinstance(model.backward_map.net, Featurised)  # B keeps its own key (b_fourier_features)
+    # one set of frequencies (4 x 8, std 2) for F and the actor, drawn apart from B's seed
+    w = f.net.features.frequencies
+    assert w.shape == (4, 8) and torch.equal(w, actor.net.features.frequencies)
+    assert not torch.equal(w, FourierFeatures(4, 8, 2.0, seed=0).frequencies)
+    assert isinstance(agent.target_forward.net, Featurised)
+    obs = torch.tensor([[0.3, 0.1, 0.05, 0.0], [-0.1, -0.2, 0.0, 0.03]])
+    features = f.net.features((obs - torch.tensor(mean)) / torch.tensor(std))
+    assert features.shape == (2, 16)
+    z = model.infer_z_from_goal(obs)
+    action = torch.tensor([[0.5, -0.5], [0.0, 1.0]])
+    assert torch.allclose(f(obs, action, z), f.net.net(features, action, z), atol=1e-6)
+    assert torch.allclose(actor(obs, z), actor.net.net(features, z), atol=1e-6)
+    expected = model.act(obs, z)
+    model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert loaded.spec.arch.f_fourier_features == 8 and loaded.spec.arch.f_fourier_scale == 2.0
+    assert torch.equal(loaded.forward_map.net.features.frequencies, w)
+    assert torch.equal(loaded.act(obs, z), expected)
+
+
 @pytest.mark.parametrize("key, value, message", [("b_fourier_features", -1, "must be 0 \\(off\\) or positive"),
-                                                 ("b_fourier_scale", 0.0, "must be positive")])
+                                                 ("b_fourier_scale", 0.0, "must be positive"),
+                                                 ("f_fourier_features", -2, "must be 0 \\(off\\) or positive"),
+                                                 ("f_fourier_scale", -1.0, "must be positive")])
 def test_fourier_keys_are_checked(key, value, message):
     with pytest.raises(ConfigError, match=f"{key}={value} {message}"):
         resolve_config("fb", overrides=["net=demo", f"{key}={value}"])
@@ -179,7 +212,7 @@ def test_dataset_statistics_match_numpy(tmp_path):
                                rtol=1e-5, atol=1e-7)
 
 
-@pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8)])
+@pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8), ("f_fourier_features", 8)])
 def test_hilp_refuses_the_fb_input_options(key, value):
     cfg = config_for("hilp", "demo")
     setattr(cfg.arch, key, value)

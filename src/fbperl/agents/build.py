@@ -26,9 +26,10 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
     if algorithm == "hilp":
         from fbperl.agents.hilp import HILPAgent
 
-        if cfg.arch.obs_norm or cfg.arch.b_input != "observation" or cfg.arch.b_fourier_features:
-            raise ConfigError("obs_norm, b_input=goal and b_fourier_features are options of the FB-family "
-                              "agents, not of hilp")
+        n = cfg.arch
+        if n.obs_norm or n.b_input != "observation" or n.b_fourier_features or n.f_fourier_features:
+            raise ConfigError("obs_norm, b_input=goal, b_fourier_features and f_fourier_features are options "
+                              "of the FB-family agents, not of hilp")
         return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
     if algorithm == "psm":
         from fbperl.agents.psm import PSMAgent as agent_class

@@ -98,24 +98,25 @@ class FourierFeatures(nn.Module):
 
 
 class Featurised(nn.Module):
-    """``net(features(x))``: a network on a fixed feature map of its input."""
+    """``net(features(x), *rest)``: a network on a fixed feature map of its first input (B's state,
+    or F's and the actor's observation, with the action and z passed through)."""
 
     def __init__(self, features: FourierFeatures, net: nn.Module):
         super().__init__()
         self.features = features
         self.net = net
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(self.features(x))
+    def forward(self, x: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        return self.net(self.features(x), *rest)
 
 
-def with_fourier(net_for_dim, n: int, scale: float):
+def with_fourier(net_for_dim, n: int, scale: float, seed: int = 0):
     """``net_for_dim`` with ``n`` Fourier features in front (unchanged when ``n`` is 0)."""
     if n == 0:
         return net_for_dim
 
     def make(in_dim: int) -> nn.Module:
-        features = FourierFeatures(in_dim, n, scale)
+        features = FourierFeatures(in_dim, n, scale, seed)
         return Featurised(features, net_for_dim(features.out_dim))
     return make
 
