@@ -322,10 +322,11 @@ def print_tables(results: list[tuple[str, str, dict]], device: torch.device, com
     """Throughput per implementation with ratios to the library's eager update, then the arithmetic table."""
     labels = [label for label in MODES if f"{label}_rate" in results[0][2]]
     on_cpu = device.type == "cpu"
-    header = "| agent | net | " + " | ".join(f"{MODES[label]} updates/s" for label in labels)
-    header += " | " + " | ".join(f"eager / {MODES[label]}" for label in labels if label != "ours") + " |"
+    columns = [f"{MODES[label]} updates/s" for label in labels]
+    columns += [f"eager / {MODES[label]}" for label in labels if label != "ours"]  # none when only eager ran
     if on_cpu:
-        header += " " + " | ".join(f"{MODES[label]} CPU ms/update" for label in labels) + " |"
+        columns += [f"{MODES[label]} CPU ms/update" for label in labels]
+    header = "| agent | net | " + " | ".join(columns) + " |"
     print("\n" + header)
     print("|" + "---|" * (header.count("|") - 1))
     for name, net, r in results:
