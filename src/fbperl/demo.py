@@ -2,8 +2,7 @@
 
 collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
 -> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu``:
-``net=demo``, normalised inputs, B on the maze's position, one F head, 20-step held-action transitions at
-discount 0.97, acting with the average of the networks from update 10k) for 30k updates ->
+``net=demo``, normalised inputs, B on the maze's position, faster targets) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
 curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
@@ -29,7 +28,7 @@ RECIPE = "maze-cpu"  # src/fbperl/configs/maze-cpu.yaml
 
 @dataclass
 class DemoSettings:
-    """Sized so the whole demo takes about 15 minutes on a 2-core laptop CPU (measured: docs/results/maze_recipe.md)."""
+    """Sized so the whole demo takes about 10-15 minutes on a 2-core laptop CPU."""
 
     transitions: int = 100_000
     # Uniform random actions from rest at uniform free positions in all four rooms, each draw held for
@@ -41,8 +40,8 @@ class DemoSettings:
     episode_length: int = 1000
     agent: str = "fb"
     recipe: str | None = RECIPE
-    steps: int = 30_000  # gradient updates (the recipe's average starts at 10k)
-    eval_every: int = 15_000
+    steps: int = 10_000  # gradient updates
+    eval_every: int = 5_000
     eval_episodes: int = 10
     trajectories_per_task: int = 3  # episodes drawn per task in the trajectory figures
     z_states: int = 10_000  # labelled states of reward z inference

@@ -39,12 +39,23 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
 
 
+def test_demo_trains_another_shipped_recipe(tmp_path):
+    """`--recipe maze-cpu-20step`: the 20-step held-action recipe runs on the demo's held-action data."""
+    import yaml
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--recipe", "maze-cpu-20step", "--out", str(out), "--no-progress"]) == 0
+    agent = yaml.safe_load((out / "run" / "config.yaml").read_text())["agent"]
+    assert (agent["transition_steps"], agent["discount"], agent["q_heads"], agent["acting_average_from"]) == \
+        (20, 0.97, 1, 10000)
+    assert (out / "demo_table.md").stat().st_size > 0
+
+
 @pytest.mark.slow
 def test_the_maze_cpu_recipe_learns_the_start_room_target(tmp_path):
-    """The recipe behind `fbperl demo` (docs/results/maze_recipe.md), on its own data, for 10k updates (before
-    its network average starts): `reach_top_left` far above a random policy (0-20) and the final distance well
-    inside the start room. Measured on this data at 10k: 0 / 919 / 910 for seeds 0 / 1 / 2 (seed 0 learns the
-    start room later: 799 at 30k), so the test trains seed 1."""
+    """The recipe behind `fbperl demo` (docs/results/maze_recipe.md), on its own data, for 6000 updates:
+    `reach_top_left` far above a random policy (0-20) and the final distance well inside the start room.
+    Measured: 3 demo seeds at 10k updates gave 944 / 226 / (see the results page); seed 0 at 5k: 530."""
     from fbperl.agents import resolve_config
     from fbperl.data.collect import collect
     from fbperl.data.relabel import relabel
@@ -53,11 +64,10 @@ def test_the_maze_cpu_recipe_learns_the_start_room_target(tmp_path):
     data = collect("point_mass_maze", "random", 100_000, tmp_path / "maze", seed=0, episode_length=1000,
                    options={"hold": 25}, start="anywhere", progress=False)
     relabel(data, ["reach_top_left"], workers=1, progress=False)
-    cfg = resolve_config("fb", "maze-cpu", ["steps=10000", "eval_every=10000", "eval_episodes=6",
-                                            "checkpoint_every=10000", "eval_goal_starts=default", "seed=1",
-                                            "device=cpu"], domain="point_mass_maze")
-    assert (cfg.agent.discount, cfg.agent.z_dim, cfg.arch.obs_norm, cfg.arch.b_input) == (0.97, 100, True, "goal")
-    assert (cfg.agent.q_heads, cfg.agent.transition_steps, cfg.agent.acting_average_from) == (1, 20, 10000)
+    cfg = resolve_config("fb", "maze-cpu", ["steps=6000", "eval_every=6000", "eval_episodes=6", "checkpoint_every=6000",
+                                            "eval_goal_starts=default", "seed=0", "device=cpu"],
+                         domain="point_mass_maze")
+    assert (cfg.agent.discount, cfg.agent.z_dim, cfg.arch.obs_norm, cfg.arch.b_input) == (0.99, 100, True, "goal")
     result = train(cfg, data, tmp_path / "run", progress=False)
     frame = pd.read_csv(tmp_path / "run" / "eval.csv")
     reach = frame[frame["task"] == "reach_top_left"]

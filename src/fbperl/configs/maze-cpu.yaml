@@ -1,16 +1,11 @@
-# fbperl's CPU recipe for the point-mass maze, found by measurement (docs/results/maze_recipe.md, rounds 1-17).
-# Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu [key=value ...]   (30k updates: steps=30000)
-# On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
-# Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
+# fbperl's CPU recipe for the point-mass maze, found by measurement (docs/results/maze_recipe.md).
+# Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu [key=value ...]
+# On top of the maze's domain defaults (discount 0.99, z_dim 100).
 net: demo
 obs_norm: true           # maze velocities are ~0.01 in raw units: standardise inputs with the data's statistics
 b_input: goal            # B reads the position only (what the reach rewards depend on)
-q_heads: 1               # single Q-learning: the first far-room returns (rounds 7-8); double Q stays in the start room
-polyak: 0.01             # slower targets than round 1's 0.05 keep single-Q FB stable (round 8)
+polyak: 0.05             # faster targets than the thesis's 0.01 (the first CPU pilots, shared/notes/maze.md)
 lr_actor: 1.0e-3
-batch_size: 256
-transition_steps: 20     # exact 20-step transitions of the data's held actions: a backup spans 20 steps (round 3, 10)
-discount: 0.97           # per 20-step transition (~0.9985 per step): the values converge within 30k updates (round 10)
-acting_average_from: 10000  # act with the uniform average of the networks from update 10k on (round 16)
-lr_scheduler: none       # (fbperl-light / -reg) no cosine restarts at this budget
+batch_size: 512
+lr_scheduler: none       # (fbperl-light / -reg) no cosine restarts at a 10k-update budget
 f_dropout: 0.0           # (transformer F) no dropout at this budget

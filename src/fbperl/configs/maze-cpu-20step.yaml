@@ -1,0 +1,21 @@
+# The maze recipe that keeps a far room in some seeds (docs/results/maze_recipe.md, rounds 10 and 16):
+# single-Q fb on exact 20-step held-action transitions, acting with the average of the networks from 10k.
+# Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu-20step steps=30000
+#      fbperl demo --recipe maze-cpu-20step --steps 30000          (about 17-18 minutes on 2 cores)
+# Measured (3 seeds, 30k updates, one 100k dataset): final 741 / 16 / 501 / 0, bottom-left kept in 2 of 3
+# seeds; on the demo's own datasets of seeds 0 / 1: 796 / 37 / 0 / 0 and 50 / 0 / 0 / 0. Not the demo's
+# default: less reliable in the start room than maze-cpu, and slower.
+# On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
+# Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
+net: demo
+obs_norm: true           # maze velocities are ~0.01 in raw units: standardise inputs with the data's statistics
+b_input: goal            # B reads the position only (what the reach rewards depend on)
+q_heads: 1               # single Q-learning: the first far-room returns (rounds 7-8); double Q stays in the start room
+polyak: 0.01             # slower targets than round 1's 0.05 keep single-Q FB stable (round 8)
+lr_actor: 1.0e-3
+batch_size: 256
+transition_steps: 20     # exact 20-step transitions of the data's held actions: a backup spans 20 steps (round 3, 10)
+discount: 0.97           # per 20-step transition (~0.9985 per step): the values converge within 30k updates (round 10)
+acting_average_from: 10000  # act with the uniform average of the networks from update 10k on (round 16)
+lr_scheduler: none       # (fbperl-light / -reg) no cosine restarts at this budget
+f_dropout: 0.0           # (transformer F) no dropout at this budget
