@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 TASKS = ["reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right"]
+CLEAR_MARGIN = 0.5  # return points out of 1000: below this a difference from random does not count
 
 
 def ci95(values) -> float:
@@ -50,7 +51,9 @@ def pooled_table(demo_dirs: list[Path]) -> str:
         rnd = np.mean([a[task][0] for a in anchor_rows])
         ctl = np.mean([a[task][1] for a in anchor_rows])
         mean, ci = rows["return"].mean(), ci95(rows["return"])
-        clear = "CI clear of random" if mean - ci > rnd else "not clear of random"
+        # clear = the CI's lower end above random by more than the table's resolution (returns of ~1e-290,
+        # which the reward's Gaussian tail gives far from the target, are not a score)
+        clear = "CI clear of random" if mean - ci > rnd + CLEAR_MARGIN else "not clear of random"
         lines.append(f"| {task} | {mean:.1f} ± {ci:.1f} ({clear}) | {per_seed} | {rnd:.1f} | {ctl:.0f} "
                      f"| {'yes' if mean >= 0.5 * ctl else 'no'} |")
     for kind, label in (("goal", "goals, from the top-left start"), ("goal_anywhere", "goals, from random starts")):
