@@ -79,13 +79,23 @@ def test_fourier_features_are_the_sines_and_cosines_of_fixed_gaussian_projection
         FourierFeatures(2, 0, 1.0)
 
 
-def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_path):
+MAZE_MEAN = np.array([0.1, -0.1, 0.0, 0.0], np.float32)
+MAZE_STD = np.array([0.2, 0.1, 0.01, 0.02], np.float32)
+
+
+def normalised_goal_agent(**arch):
+    """An fb agent at net=demo with obs_norm (statistics MAZE_MEAN / MAZE_STD), B on the maze's position
+    and the given arch keys."""
     cfg = config_for("fb", "demo")
     cfg.arch.obs_norm, cfg.arch.b_input = True, "goal"
-    cfg.arch.b_fourier_features, cfg.arch.b_fourier_scale = 16, 3.0
-    mean = np.array([0.1, -0.1, 0.0, 0.0], np.float32)
-    std = np.array([0.2, 0.1, 0.01, 0.02], np.float32)
-    agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(mean, std))
+    for key, value in arch.items():
+        setattr(cfg.arch, key, value)
+    return make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(MAZE_MEAN, MAZE_STD))
+
+
+def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_path):
+    agent = normalised_goal_agent(b_fourier_features=16, b_fourier_scale=3.0)
+    mean, std = MAZE_MEAN, MAZE_STD
     b = agent.model.backward_map
     assert isinstance(b, WithInput) and isinstance(b.net, Featurised)
     assert b.net.net.net[0].in_features == 32  # B's first layer sees the 2 x 16 features of (x, y)
@@ -106,12 +116,8 @@ def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_pa
 
 
 def test_fourier_f_and_actor_read_features_of_the_normalised_observation_and_round_trip(tmp_path):
-    cfg = config_for("fb", "demo")
-    cfg.arch.obs_norm, cfg.arch.b_input = True, "goal"
-    cfg.arch.f_fourier_features, cfg.arch.f_fourier_scale = 8, 2.0
-    mean = np.array([0.1, -0.1, 0.0, 0.0], np.float32)
-    std = np.array([0.2, 0.1, 0.01, 0.02], np.float32)
-    agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(mean, std))
+    agent = normalised_goal_agent(f_fourier_features=8, f_fourier_scale=2.0)
+    mean, std = MAZE_MEAN, MAZE_STD
     model = agent.model.eval()
     f, actor = model.forward_map, model.actor
     assert isinstance(f.net, Featurised) and isinstance(actor.net, Featurised)
