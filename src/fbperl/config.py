@@ -124,6 +124,12 @@ class NetworkConfig:
     # F and the actor on random Fourier features of their (normalised) observation input; 0 = off
     f_fourier_features: int = 0
     f_fourier_scale: float = 1.0
+    # F and the actor read, besides their (normalised) observation, a tile coding of its goal-space part
+    # (the maze's position): f_tiles cells per dimension over [-f_tile_extent, f_tile_extent] standard
+    # deviations, f_tilings shifted grids; 0 = off. Needs obs_norm and a domain with a goal space
+    f_tiles: int = 0
+    f_tilings: int = 4
+    f_tile_extent: float = 2.0
 
 
 @dataclass
@@ -436,6 +442,17 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{prefix}_fourier_features={features} must be 0 (off) or positive")
         if not scale > 0:
             raise ConfigError(f"{prefix}_fourier_scale={scale} must be positive")
+    if n.f_tiles < 0:
+        raise ConfigError(f"f_tiles={n.f_tiles} must be 0 (off) or positive")
+    if n.f_tiles:
+        if n.f_tilings < 1:
+            raise ConfigError(f"f_tilings={n.f_tilings} must be positive")
+        if not n.f_tile_extent > 0:
+            raise ConfigError(f"f_tile_extent={n.f_tile_extent} must be positive")
+        if not n.obs_norm:
+            raise ConfigError("f_tiles needs obs_norm=true: the tiles' extent is in standard deviations of the data")
+        if n.f_fourier_features:
+            raise ConfigError("f_tiles and f_fourier_features are two alternative input maps of F; set one")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
     if not 0.0 < a.polyak <= 1.0:

@@ -23,7 +23,7 @@ from torch import nn
 from fbperl.config import NetworkConfig
 from fbperl.errors import CheckpointError, ConfigError
 from fbperl.nets import Actor, BackwardMLP, BackwardTransformer, ForwardMLP, ForwardTransformer
-from fbperl.nets.inputs import set_input_statistics, with_fourier, with_input
+from fbperl.nets.inputs import set_input_statistics, with_fourier, with_input, with_tiles
 from fbperl.nets.mlp import project_to_sphere
 from fbperl.rundir import MODEL_JSON, MODEL_WEIGHTS, read_model_class
 
@@ -41,6 +41,7 @@ class ModelSpec:
     discrete_policy: str = "argmax"
     softmax_temperature: float = 0.1
     b_input_indices: list[int] | None = None  # B sees obs[..., indices] (arch.b_input=goal); None: all of obs
+    f_tile_indices: list[int] | None = None  # F and the actor read a tile coding of obs[..., indices] (arch.f_tiles)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -53,7 +54,9 @@ class ModelSpec:
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
                    softmax_temperature=a.softmax_temperature,
-                   b_input_indices=goal_space_indices(cfg.arch.b_input, domain, obs_dim))
+                   b_input_indices=goal_space_indices(cfg.arch.b_input, domain, obs_dim),
+                   f_tile_indices=(goal_space_indices("goal", domain, obs_dim, key="f_tiles")
+                                   if cfg.arch.f_tiles else None))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":
@@ -62,19 +65,23 @@ class ModelSpec:
         return cls(**data)
 
 
-def goal_space_indices(b_input: str, domain: str | None, obs_dim: int) -> list[int] | None:
-    """The observation indices B reads: None (all) for ``observation``, the domain's goal space for ``goal``."""
+def goal_space_indices(b_input: str, domain: str | None, obs_dim: int, key: str = "b_input=goal") -> list[int] | None:
+    """The observation indices B reads: None (all) for ``observation``, the domain's goal space for ``goal``.
+
+    ``key`` names the option that asked, for the error messages (``f_tiles`` asks for the goal space too).
+    """
     if b_input == "observation":
         return None
     from fbperl.envs.domains import domain_spec
 
     if domain is None:
-        raise ConfigError("b_input=goal needs the dataset's domain (its goal space)")
+        raise ConfigError(f"{key} needs the dataset's domain (its goal space)")
     spec = domain_spec(domain)
     if spec.goal_indices is None:
-        raise ConfigError(f"b_input=goal: domain {domain!r} defines no goal space; use b_input=observation")
+        fix = "use b_input=observation" if key == "b_input=goal" else f"set {key}=0"
+        raise ConfigError(f"{key}: domain {domain!r} defines no goal space; {fix}")
     if spec.obs_dim != obs_dim:
-        raise ConfigError(f"b_input=goal: domain {domain!r} observations have {spec.obs_dim} dimensions, "
+        raise ConfigError(f"{key}: domain {domain!r} observations have {spec.obs_dim} dimensions, "
                           f"the data {obs_dim}")
     return list(spec.goal_indices)
 
@@ -82,6 +89,15 @@ def goal_space_indices(b_input: str, domain: str | None, obs_dim: int) -> list[i
 # F and the actor read the same Fourier features of the observation (``f_fourier_features``); their
 # frequencies are drawn from their own seed, so they differ from B's (seed 0) even at the same input size.
 F_FOURIER_SEED = 1
+
+
+def with_f_inputs(make, spec: ModelSpec) -> nn.Module:
+    """A network on F's and the actor's observation input: normalised (``obs_norm``), then either Fourier
+    features of it (``f_fourier_features``) or a tile coding of its goal space appended (``f_tiles``)."""
+    a = spec.arch
+    make = with_fourier(make, a.f_fourier_features, a.f_fourier_scale, F_FOURIER_SEED)
+    make = with_tiles(make, spec.f_tile_indices, a.f_tiles, a.f_tilings, a.f_tile_extent)
+    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
 
 
 def build_forward(spec: ModelSpec) -> nn.Module:
@@ -95,8 +111,7 @@ def build_forward(spec: ModelSpec) -> nn.Module:
             return ForwardTransformer(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
                                       a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, a.f_heads,
                                       a.f_dropout, tokens=a.f_tokens, heads=spec.q_heads)
-    make = with_fourier(make, a.f_fourier_features, a.f_fourier_scale, F_FOURIER_SEED)
-    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
+    return with_f_inputs(make, spec)
 
 
 def build_backward(spec: ModelSpec) -> nn.Module:
@@ -119,8 +134,7 @@ def build_actor(spec: ModelSpec) -> nn.Module | None:
     def make(obs_dim):
         return Actor(obs_dim, spec.action_dim, spec.z_dim, a.preprocessor_hidden_dim,
                      a.preprocessor_feature_dim, a.actor_hidden_dim)
-    make = with_fourier(make, a.f_fourier_features, a.f_fourier_scale, F_FOURIER_SEED)
-    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
+    return with_f_inputs(make, spec)
 
 
 class FBModel(nn.Module):

@@ -13,7 +13,7 @@ from fbperl.agents import config_for, make_agent
 from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError
 from fbperl.model import FBModel, ModelSpec
-from fbperl.nets.inputs import Featurised, FourierFeatures, ObservationInput, WithInput
+from fbperl.nets.inputs import Featurised, FourierFeatures, ObservationInput, TileCoding, WithInput
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -142,6 +142,82 @@ def test_fourier_f_and_actor_read_features_of_the_normalised_observation_and_rou
     assert torch.equal(loaded.act(obs, z), expected)
 
 
+def test_tile_coding_places_points_in_hand_computed_cells():
+    # 4 cells of width 1 over [-2, 2] per axis; the second grid is shifted by half a cell
+    tiles = TileCoding(4, [0, 1], cells=4, tilings=2, extent=2.0)
+    assert tiles.out_dim == 4 + 2 * 16
+    x = torch.tensor([[-2.5, 0.1, 9.0, 9.0],    # x below the range: edge cell 0; y in cell 2 (2.1), shifted 2 (2.6)
+                      [0.99, -1.01, 0.0, 0.0],  # grid 0: cells (2, 0) -> 2; grid 1: (3, 1) -> 3 + 4 = 7
+                      [0.2, 1.9, 0.0, 0.0]])    # cell (2, 3) in both -> 14 (y clamped at the top edge)
+    assert tiles.cell_index(x).tolist() == [[8, 8], [2, 7], [14, 14]]
+    out = tiles(x)
+    assert torch.equal(out[:, :4], x)  # the input itself comes first, unchanged
+    hot = out[:, 4:].reshape(3, 2, 16)
+    assert torch.equal(hot.sum(-1), torch.ones(3, 2))
+    assert hot[1, 0, 2] == 1 and hot[1, 1, 7] == 1
+    # two points either side of a cell boundary share no cell in the unshifted grid
+    near = tiles.cell_index(torch.tensor([[-0.001, 0.5, 0, 0], [0.001, 0.5, 0, 0]]))
+    assert near[0, 0] != near[1, 0]
+    with pytest.raises(ValueError, match="do not fit"):
+        TileCoding(4, [4], 4, 2, 2.0)
+
+
+def test_tiles_feed_f_and_the_actor_the_normalised_position_and_round_trip(tmp_path):
+    agent = normalised_goal_agent(f_tiles=6, f_tilings=3, f_tile_extent=1.5)
+    model = agent.model.eval()
+    assert model.spec.f_tile_indices == [0, 1]
+    f, actor = model.forward_map, model.actor
+    assert isinstance(f.net, Featurised) and isinstance(f.net.features, TileCoding)
+    assert isinstance(actor.net.features, TileCoding)
+    assert not isinstance(model.backward_map.net, Featurised)  # B is unchanged
+    assert isinstance(agent.target_forward.net.features, TileCoding)
+    obs = torch.tensor([[0.2, 0.1, 0.05, 0.0], [-0.1, -0.2, 0.0, 0.03]])
+    standardised = (obs - torch.tensor(MAZE_MEAN)) / torch.tensor(MAZE_STD)
+    features = f.net.features(standardised)
+    assert features.shape == (2, 4 + 3 * 36)
+    # the cells come from the standardised position: extent 1.5 std, width 0.5 std
+    cell = ((standardised[:, :2] + 1.5) / 0.5).floor().clamp(0, 5).long()
+    assert torch.equal(f.net.features.cell_index(standardised)[:, 0], cell[:, 0] + 6 * cell[:, 1])
+    z = model.infer_z_from_goal(obs)
+    action = torch.tensor([[0.5, -0.5], [0.0, 1.0]])
+    assert torch.allclose(f(obs, action, z), f.net.net(features, action, z), atol=1e-6)
+    assert torch.allclose(actor(obs, z), actor.net.net(features, z), atol=1e-6)
+    expected = model.act(obs, z)
+    model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert loaded.spec.f_tile_indices == [0, 1] and loaded.spec.arch.f_tiles == 6
+    assert torch.equal(loaded.act(obs, z), expected)
+
+
+def test_psm_codebook_head_reads_the_same_tiles():
+    cfg = config_for("psm", "demo")
+    cfg.arch.obs_norm, cfg.arch.b_input, cfg.arch.f_tiles = True, "goal", 4
+    agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(MAZE_MEAN, MAZE_STD))
+    assert isinstance(agent.codebook_forward.net.features, TileCoding)
+    assert isinstance(agent.model.forward_map.net.features, TileCoding)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["f_tiles=-1"], "f_tiles=-1 must be 0 \\(off\\) or positive"),
+    (["f_tiles=8"], "f_tiles needs obs_norm=true"),
+    (["f_tiles=8", "obs_norm=true", "f_tilings=0"], "f_tilings=0 must be positive"),
+    (["f_tiles=8", "obs_norm=true", "f_tile_extent=0"], "f_tile_extent=0.0 must be positive"),
+    (["f_tiles=8", "obs_norm=true", "f_fourier_features=8"], "two alternative input maps"),
+])
+def test_tile_keys_are_checked(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        resolve_config("fb", overrides=["net=demo", *overrides])
+
+
+def test_tiles_need_a_domain_with_a_goal_space():
+    cfg = config_for("fb", "demo")
+    cfg.arch.obs_norm, cfg.arch.f_tiles = True, 8
+    with pytest.raises(ConfigError, match="f_tiles: domain 'walker' defines no goal space; set f_tiles=0"):
+        ModelSpec.from_config(cfg, 24, 6, False, domain="walker")
+    with pytest.raises(ConfigError, match="f_tiles needs the dataset's domain"):
+        ModelSpec.from_config(cfg, 4, 2, False)
+
+
 @pytest.mark.parametrize("key, value, message", [("b_fourier_features", -1, "must be 0 \\(off\\) or positive"),
                                                  ("b_fourier_scale", 0.0, "must be positive"),
                                                  ("f_fourier_features", -2, "must be 0 \\(off\\) or positive"),
@@ -218,7 +294,8 @@ def test_dataset_statistics_match_numpy(tmp_path):
                                rtol=1e-5, atol=1e-7)
 
 
-@pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8), ("f_fourier_features", 8)])
+@pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8), ("f_fourier_features", 8),
+                                        ("f_tiles", 8)])
 def test_hilp_refuses_the_fb_input_options(key, value):
     cfg = config_for("hilp", "demo")
     setattr(cfg.arch, key, value)

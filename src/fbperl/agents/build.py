@@ -27,8 +27,8 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
         from fbperl.agents.hilp import HILPAgent
 
         n = cfg.arch
-        if n.obs_norm or n.b_input != "observation" or n.b_fourier_features or n.f_fourier_features:
-            raise ConfigError("obs_norm, b_input=goal, b_fourier_features and f_fourier_features are options "
+        if n.obs_norm or n.b_input != "observation" or n.b_fourier_features or n.f_fourier_features or n.f_tiles:
+            raise ConfigError("obs_norm, b_input=goal, b_fourier_features, f_fourier_features and f_tiles are options "
                               "of the FB-family agents, not of hilp")
         return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
     if algorithm == "psm":

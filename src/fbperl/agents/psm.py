@@ -76,9 +76,9 @@ from fbperl.agents.training import frozen_copy, make_optimizer, transition_disco
 from fbperl.batch import Batch
 from fbperl.config import Config
 from fbperl.errors import ConfigError
-from fbperl.model import FBModel, ModelSpec, as_tensor, every_action, sample_training_z
+from fbperl.model import FBModel, ModelSpec, as_tensor, every_action, sample_training_z, with_f_inputs
 from fbperl.nets.init import init_weights
-from fbperl.nets.inputs import set_input_statistics, with_input
+from fbperl.nets.inputs import set_input_statistics
 from fbperl.nets.mlp import Preprocessor, relu_mlp
 
 JOINT, BASIS_ONLY, TASK_ONLY = 0, 1, 2
@@ -151,7 +151,7 @@ def build_codebook_forward(spec: ModelSpec, bits: int) -> nn.Module:
     def make(obs_dim):
         return CodebookForward(obs_dim, spec.action_dim, bits, spec.z_dim, a.preprocessor_hidden_dim,
                                a.preprocessor_feature_dim, a.f_hidden_dim, a.f_layers, spec.q_heads)
-    return with_input(make, spec.obs_dim, normalise=a.obs_norm)
+    return with_f_inputs(make, spec)
 
 
 class PSMModel(FBModel):

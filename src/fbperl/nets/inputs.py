@@ -1,4 +1,5 @@
-"""Fixed input maps of the networks: a goal-space selection, observation normalisation and Fourier features.
+"""Fixed input maps of the networks: a goal-space selection, observation normalisation, Fourier features
+and tile coding.
 
 All are part of the model, not of the data pipeline, so that every caller -- the training agent,
 the targets, z inference, ``act`` and ``fbperl serve`` -- feeds raw observations and gets the same
@@ -101,13 +102,69 @@ class Featurised(nn.Module):
     """``net(features(x), *rest)``: a network on a fixed feature map of its first input (B's state,
     or F's and the actor's observation, with the action and z passed through)."""
 
-    def __init__(self, features: FourierFeatures, net: nn.Module):
+    def __init__(self, features: nn.Module, net: nn.Module):
         super().__init__()
         self.features = features
         self.net = net
 
     def forward(self, x: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
         return self.net(self.features(x), *rest)
+
+
+class TileCoding(nn.Module):
+    """x -> [x, one-hot tiles of x[..., indices]]: the input, with a tile coding of some of its dimensions.
+
+    Classic tile coding (Sutton & Barto, 2018, section 9.5.4): ``tilings`` grids of ``cells`` cells per
+    dimension over [-extent, extent] (standardised units), each shifted by 1/tilings of a cell from the
+    last; every grid adds one one-hot of its ``cells ** len(indices)`` cells, with points outside the range
+    in the nearest edge cell. A network reading these can change its output across a cell boundary without
+    any smoothness in between -- what a value next to the maze's thin dividers needs -- while the raw input
+    stays for everything smooth. Nothing here is learned or stored: the map is fixed by its four arguments.
+    """
+
+    def __init__(self, in_dim: int, indices: Sequence[int], cells: int, tilings: int, extent: float):
+        super().__init__()
+        self.in_dim, self.indices = in_dim, [int(i) for i in indices]
+        if not self.indices or not all(0 <= i < in_dim for i in self.indices):
+            raise ValueError(f"tile indices {self.indices} do not fit an input of {in_dim} dimensions")
+        if cells < 1 or tilings < 1 or not extent > 0:
+            raise ValueError(f"tile coding needs cells >= 1, tilings >= 1 and extent > 0, "
+                             f"got {cells}, {tilings}, {extent}")
+        self.cells, self.tilings, self.extent = int(cells), int(tilings), float(extent)
+        self.per_tiling = self.cells ** len(self.indices)
+        self.width = 2 * self.extent / self.cells
+
+    @property
+    def out_dim(self) -> int:
+        return self.in_dim + self.tilings * self.per_tiling
+
+    def cell_index(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., tilings): the flat cell of each tiling that x[..., indices] falls in."""
+        g = x[..., self.indices]
+        shift = torch.arange(self.tilings, dtype=g.dtype, device=g.device) * (self.width / self.tilings)
+        scaled = (g.unsqueeze(-2) + self.extent + shift.unsqueeze(-1)) / self.width  # (..., tilings, dims)
+        cell = scaled.floor().clamp_(0, self.cells - 1).long()
+        place = self.cells ** torch.arange(len(self.indices), device=g.device)
+        return (cell * place).sum(-1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        offset = torch.arange(self.tilings, device=x.device) * self.per_tiling
+        hot = torch.zeros(*x.shape[:-1], self.tilings * self.per_tiling, dtype=x.dtype, device=x.device)
+        hot.scatter_(-1, self.cell_index(x) + offset, 1.0)
+        return torch.cat([x, hot], dim=-1)
+
+
+def with_tiles(net_for_dim, indices: Sequence[int] | None, cells: int, tilings: int, extent: float):
+    """``net_for_dim`` with a tile coding of ``indices`` appended to its input (unchanged when ``cells`` is 0)."""
+    if cells == 0:
+        return net_for_dim
+    if indices is None:
+        raise ValueError("tile coding needs the indices of the dimensions it codes")
+
+    def make(in_dim: int) -> nn.Module:
+        features = TileCoding(in_dim, indices, cells, tilings, extent)
+        return Featurised(features, net_for_dim(features.out_dim))
+    return make
 
 
 def with_fourier(net_for_dim, n: int, scale: float, seed: int = 0):
