@@ -1,8 +1,9 @@
 """`fbperl demo`: the whole method on a laptop CPU in minutes.
 
 collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
--> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu``:
-``net=demo``, normalised inputs, B on the maze's position, faster targets) ->
+-> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu-tiles``:
+``net=demo``, normalised inputs, B on the maze's position, F and the actor also on a tile coding of it,
+one F head on exact 20-step held-action transitions, acting with the network average from 8k) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
 curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
@@ -23,7 +24,7 @@ from fbperl.rundir import EVAL_CSV, MODEL_DIR
 
 log = logging.getLogger("fbperl.demo")
 DOMAIN = "point_mass_maze"
-RECIPE = "maze-cpu"  # src/fbperl/configs/maze-cpu.yaml
+RECIPE = "maze-cpu-tiles"  # src/fbperl/configs/maze-cpu-tiles.yaml
 
 
 @dataclass
@@ -40,8 +41,8 @@ class DemoSettings:
     episode_length: int = 1000
     agent: str = "fb"
     recipe: str | None = RECIPE
-    steps: int = 10_000  # gradient updates
-    eval_every: int = 5_000
+    steps: int = 16_000  # gradient updates: 13-15 minutes in all on 2 cores (docs/results/maze_recipe.md, round 19)
+    eval_every: int = 8_000
     eval_episodes: int = 10
     trajectories_per_task: int = 3  # episodes drawn per task in the trajectory figures
     z_states: int = 10_000  # labelled states of reward z inference

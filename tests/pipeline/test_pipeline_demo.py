@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import yaml
 import pandas as pd
 import pytest
 
@@ -34,6 +35,8 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     assert data.meta["collection"]["start"] == "anywhere" and len(data) == 2_000
     xy = np.asarray(data.observation)[:, :2]
     assert len({(bool(x > 0), bool(y > 0)) for x, y in xy}) == 4  # every room is in the data
+    arch = yaml.safe_load((out / "run" / "config.yaml").read_text())["arch"]
+    assert (arch["f_tiles"], arch["obs_norm"], arch["b_input"]) == (12, True, "goal")  # the maze-cpu-tiles recipe
     stamp = (data_dir / "meta.json").stat().st_mtime_ns
     assert main(["demo", "--quick", "--out", str(out), "--no-progress", "--steps", "30"]) == 0
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
@@ -41,14 +44,27 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
 
 def test_demo_trains_another_shipped_recipe(tmp_path):
     """`--recipe maze-cpu-20step`: the 20-step held-action recipe runs on the demo's held-action data."""
-    import yaml
-
     out = tmp_path / "demo"
     assert main(["demo", "--quick", "--recipe", "maze-cpu-20step", "--out", str(out), "--no-progress"]) == 0
     agent = yaml.safe_load((out / "run" / "config.yaml").read_text())["agent"]
     assert (agent["transition_steps"], agent["discount"], agent["q_heads"], agent["acting_average_from"]) == \
         (20, 0.97, 1, 10000)
+    assert yaml.safe_load((out / "run" / "config.yaml").read_text())["arch"]["f_tiles"] == 0
     assert (out / "demo_table.md").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_the_demo_reaches_far_rooms_with_seed_0(tmp_path):
+    """The whole `fbperl demo --seed 0` (maze-cpu-tiles, 16k updates, ~13 minutes): measured on the development
+    machine at 16k, at least two reach targets at the controller's level, one of them in another room than the start
+    (docs/results/maze_recipe.md, round 19). Random scores 0-0.1 on every reach task."""
+    from fbperl.demo import DemoSettings, run_demo
+
+    result = run_demo(tmp_path / "demo", DemoSettings(seed=0), progress=False)
+    table = result.table.set_index("task")
+    reach = table.loc[[t for t in table.index if t.startswith("reach_")]]
+    assert (reach["agent"] > 400).sum() >= 2, reach
+    assert (reach.drop("reach_top_left")["agent"] > 400).sum() >= 1, reach
 
 
 @pytest.mark.slow

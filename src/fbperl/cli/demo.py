@@ -12,11 +12,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="fbperl-demo", help="output folder (default ./fbperl-demo; a rerun reuses its dataset)")
     p.add_argument("--quick", action="store_true", help="a 1-minute smoke version (tiny data, few updates)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, help="gradient updates (default 10000; evaluated at half and at the end)")
+    p.add_argument("--steps", type=int, help="gradient updates (default 16000; evaluated at half and at the end)")
     p.add_argument("--transitions", type=int, help="dataset size (default 100000)")
     p.add_argument("--agent", help="agent to train on the recipe (default fb; e.g. fbperl-light, fbperl-reg)")
-    p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default maze-cpu; e.g. maze-cpu-20step "
-                                    "with --steps 30000)")
+    p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default maze-cpu-tiles; e.g. maze-cpu "
+                                    "with --steps 10000, the one-step recipe that keeps the start room)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", metavar="key=value",
                    help="config overrides on top of the recipe (e.g. batch_size=256)")

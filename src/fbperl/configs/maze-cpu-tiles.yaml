@@ -1,0 +1,19 @@
+# The maze recipe with a tile coding of the position in F's and the actor's input (docs/results/maze_recipe.md,
+# round 19): round 16's setting (maze-cpu-20step) plus f_tiles=12.
+# Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu-tiles steps=16000
+#      fbperl demo --recipe maze-cpu-tiles --steps 16000
+# On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
+# Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
+net: demo
+obs_norm: true           # maze velocities are ~0.01 in raw units: standardise inputs with the data's statistics
+b_input: goal            # B reads the position only (what the reach rewards depend on)
+f_tiles: 12              # F and the actor also read a one-hot tile coding of the position: values can jump at the dividers (round 19)
+q_heads: 1               # single Q-learning: the first far-room returns (rounds 7-8); double Q stays in the start room
+polyak: 0.01             # slower targets than round 1's 0.05 keep single-Q FB stable (round 8)
+lr_actor: 1.0e-3
+batch_size: 256
+transition_steps: 20     # exact 20-step transitions of the data's held actions: a backup spans 20 steps (rounds 3, 10)
+discount: 0.97           # per 20-step transition (~0.9985 per step): the values converge within 30k updates (round 10)
+acting_average_from: 8000  # act with the uniform average of the networks from update 8k on (round 16: from 10k of 30k)
+lr_scheduler: none       # (fbperl-light / -reg) no cosine restarts at this budget
+f_dropout: 0.0           # (transformer F) no dropout at this budget
