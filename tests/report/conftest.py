@@ -41,6 +41,7 @@ def write_run(
     tasks: tuple[str, ...] | None = None,
     episodes: int = 2,
     score: Callable[[str, int, int, int], float] = default_score,
+    checksum: str = "abc",
 ) -> Path:
     """Write one run directory under ``root`` and return it."""
     run = root / name
@@ -49,7 +50,7 @@ def write_run(
     steps_total = steps_total if steps_total is not None else (steps[-1] if steps else 0)
     info = {
         "agent": agent, "domain": domain, "dataset": dataset or f"{domain}_rnd", "dataset_path": None,
-        "dataset_checksum": "abc", "dataset_transitions": transitions, "net": net, "seed": seed,
+        "dataset_checksum": checksum, "dataset_transitions": transitions, "net": net, "seed": seed,
         "steps_total": steps_total, "steps_done": steps[-1] if steps else 0, "status": status,
         "failure": None, "started": "2025-01-01T00:00:00", "updated": "2025-01-01T01:00:00",
     }

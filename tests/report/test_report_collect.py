@@ -81,6 +81,21 @@ def test_partial_runs_are_listed_and_left_out(make_run, tmp_path):
     assert all(by_path[str(p.resolve())].excluded for p in (running, short, lacking, empty))
 
 
+def test_one_seed_on_several_collections_of_a_dataset_is_several_replicates(make_run, tmp_path):
+    """A sweep crossing data seeds (datasets d0, d1, d2 of one collector) with one model seed: three replicates."""
+    for i in range(3):
+        make_run(f"d{i}", seed=0, dataset=f"walker-rnd-100k-seed{i}", checksum=f"c{i}",
+                 score=lambda task, step, seed, episode, i=i: 100.0 * i)
+    make_run("z_again", seed=0, dataset="walker-rnd-100k-seed1", checksum="c1")  # a true duplicate (sorted last)
+    groups, issues = group_runs(load_runs([tmp_path / "runs"]))
+    (group,) = groups
+    assert group.seeds == [0, 0, 0]
+    assert sorted(group.score_matrix("final")[:, 0]) == [0.0, 100.0, 200.0]
+    reasons = {i.where: i for i in issues}
+    assert "appears twice in its group on the same dataset" in reasons[str((tmp_path / "runs" / "z_again").resolve())].reason
+    assert any("each (seed, dataset) pair counts as one replicate" in i.reason and not i.excluded for i in issues)
+
+
 def test_include_partial_keeps_usable_partial_runs_marked(make_run, tmp_path):
     make_run("ok", seed=0)
     make_run("short", seed=1, status="running", steps=(100_000, 200_000))

@@ -124,9 +124,10 @@ def _split_partial(members: list[Run], tasks: list[str], include_partial: bool) 
             if lacking:
                 reasons.append(f"no evaluation of task(s) {', '.join(lacking)}")
                 unusable = True
-        seen_seeds = [r.seed for r in kept]
-        if run.seed in seen_seeds:
-            reasons.append(f"seed {run.seed} appears twice in its group")
+        # a replicate is a (model seed, dataset) pair: one seed on several collections of the same data
+        # (a sweep's datasets d0, d1, d2 of one collector with different collection seeds) is several replicates
+        if replicate(run) in {replicate(r) for r in kept}:
+            reasons.append(f"seed {run.seed} appears twice in its group on the same dataset")
         excluded = bool(reasons) and (unusable or not include_partial)
         if reasons:
             issues.append(RunIssue(str(run.path), "; ".join(reasons), excluded))
@@ -135,12 +136,18 @@ def _split_partial(members: list[Run], tasks: list[str], include_partial: bool) 
     return kept, issues
 
 
+def replicate(run: Run) -> tuple:
+    """What makes two runs of one group independent repetitions: their model seed and their dataset."""
+    return run.seed, run.dataset_checksum or run.dataset_name
+
+
 def _dataset_mix_issues(key: GroupKey, members: list[Run]) -> list[RunIssue]:
     names = sorted({r.dataset_name for r in members})
     checksums = sorted({r.dataset_checksum for r in members if r.dataset_checksum})
     issues = []
     if len(names) > 1:
-        issues.append(RunIssue(key.label(), f"seeds come from differently named datasets: {', '.join(names)}", False))
+        issues.append(RunIssue(key.label(), f"seeds come from differently named datasets: {', '.join(names)} "
+                                            "(each (seed, dataset) pair counts as one replicate)", False))
     if len(checksums) > 1:
         issues.append(RunIssue(key.label(), f"seeds were trained on {len(checksums)} different dataset checksums", False))
     return issues
