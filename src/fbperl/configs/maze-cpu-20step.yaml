@@ -4,7 +4,7 @@
 #      fbperl demo --recipe maze-cpu-20step --steps 30000          (about 17-18 minutes on 2 cores)
 # Measured (3 seeds, 30k updates, one 100k dataset): final 741 / 16 / 501 / 0, bottom-left kept in 2 of 3
 # seeds; as the demo (each seed its own dataset) 796 / 37 / 0 / 0, 49 / 0 / 0 / 0 and 99 / 0 / 0 / 0.
-# Not the demo's default: less reliable in the start room than maze-cpu, and slower.
+# Not the demo's default: maze-cpu-tiles adds a tile coding of the position and reaches far rooms on more datasets.
 # On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
 # Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
 net: demo

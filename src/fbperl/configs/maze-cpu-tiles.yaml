@@ -1,7 +1,9 @@
 # The maze recipe with a tile coding of the position in F's and the actor's input (docs/results/maze_recipe.md,
 # round 19): round 16's setting (maze-cpu-20step) plus f_tiles=12.
+# The recipe `fbperl demo` trains (16k updates, 13-14.5 minutes on 2 cores). Measured as the demo, 3 seeds each on its
+# own data: reach returns 910 / 15 / 566 / 0, 7 / 783 / 710 / 0, 846 / 149 / 0 / 0 (random 0-0.1, controller ~950 / 800 /
+# 810 / 660); goals from random starts 12%. On 3 datasets at 30k updates (average from 10k): 496 / 197 / 608 / 0.
 # Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu-tiles steps=16000
-#      fbperl demo --recipe maze-cpu-tiles --steps 16000
 # On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
 # Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
 net: demo

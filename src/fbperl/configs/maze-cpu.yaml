@@ -1,4 +1,6 @@
-# fbperl's CPU recipe for the point-mass maze, found by measurement (docs/results/maze_recipe.md).
+# fbperl's one-step CPU recipe for the point-mass maze (docs/results/maze_recipe.md): keeps the start room in
+# every seed, scores in no other room. The demo trains maze-cpu-tiles instead (round 19); this one:
+#      fbperl demo --recipe maze-cpu --steps 10000
 # Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu [key=value ...]
 # On top of the maze's domain defaults (discount 0.99, z_dim 100).
 net: demo
