@@ -115,6 +115,20 @@ def test_fourier_b_sits_after_selection_and_normalisation_and_round_trips(tmp_pa
     assert torch.equal(loaded.act(obs, loaded.infer_z_from_goal(obs)), expected)
 
 
+def assert_f_and_actor_read_features_and_round_trip(model, obs, features, tmp_path) -> FBModel:
+    """F and the actor are their inner networks on ``features`` (the action and z passed through), and a saved
+    and loaded model acts as the original; returns the loaded model."""
+    f, actor = model.forward_map, model.actor
+    z = model.infer_z_from_goal(obs)
+    action = torch.tensor([[0.5, -0.5], [0.0, 1.0]])
+    assert torch.allclose(f(obs, action, z), f.net.net(features, action, z), atol=1e-6)
+    assert torch.allclose(actor(obs, z), actor.net.net(features, z), atol=1e-6)
+    model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert torch.equal(loaded.act(obs, z), model.act(obs, z))
+    return loaded
+
+
 def test_fourier_f_and_actor_read_features_of_the_normalised_observation_and_round_trip(tmp_path):
     agent = normalised_goal_agent(f_fourier_features=8, f_fourier_scale=2.0)
     mean, std = MAZE_MEAN, MAZE_STD
@@ -130,16 +144,9 @@ def test_fourier_f_and_actor_read_features_of_the_normalised_observation_and_rou
     obs = torch.tensor([[0.3, 0.1, 0.05, 0.0], [-0.1, -0.2, 0.0, 0.03]])
     features = f.net.features((obs - torch.tensor(mean)) / torch.tensor(std))
     assert features.shape == (2, 16)
-    z = model.infer_z_from_goal(obs)
-    action = torch.tensor([[0.5, -0.5], [0.0, 1.0]])
-    assert torch.allclose(f(obs, action, z), f.net.net(features, action, z), atol=1e-6)
-    assert torch.allclose(actor(obs, z), actor.net.net(features, z), atol=1e-6)
-    expected = model.act(obs, z)
-    model.save(tmp_path / "model")
-    loaded = FBModel.load(tmp_path / "model")
+    loaded = assert_f_and_actor_read_features_and_round_trip(model, obs, features, tmp_path)
     assert loaded.spec.arch.f_fourier_features == 8 and loaded.spec.arch.f_fourier_scale == 2.0
     assert torch.equal(loaded.forward_map.net.features.frequencies, w)
-    assert torch.equal(loaded.act(obs, z), expected)
 
 
 def test_tile_coding_places_points_in_hand_computed_cells():
@@ -178,15 +185,8 @@ def test_tiles_feed_f_and_the_actor_the_normalised_position_and_round_trip(tmp_p
     # the cells come from the standardised position: extent 1.5 std, width 0.5 std
     cell = ((standardised[:, :2] + 1.5) / 0.5).floor().clamp(0, 5).long()
     assert torch.equal(f.net.features.cell_index(standardised)[:, 0], cell[:, 0] + 6 * cell[:, 1])
-    z = model.infer_z_from_goal(obs)
-    action = torch.tensor([[0.5, -0.5], [0.0, 1.0]])
-    assert torch.allclose(f(obs, action, z), f.net.net(features, action, z), atol=1e-6)
-    assert torch.allclose(actor(obs, z), actor.net.net(features, z), atol=1e-6)
-    expected = model.act(obs, z)
-    model.save(tmp_path / "model")
-    loaded = FBModel.load(tmp_path / "model")
+    loaded = assert_f_and_actor_read_features_and_round_trip(model, obs, features, tmp_path)
     assert loaded.spec.f_tile_indices == [0, 1] and loaded.spec.arch.f_tiles == 6
-    assert torch.equal(loaded.act(obs, z), expected)
 
 
 def test_psm_codebook_head_reads_the_same_tiles():
