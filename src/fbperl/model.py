@@ -28,6 +28,9 @@ from fbperl.nets.mlp import project_to_sphere
 from fbperl.rundir import MODEL_JSON, MODEL_WEIGHTS, read_model_class
 
 
+MAX_TILE_FEATURES = 65_536  # f_tilings x f_tiles^(goal dimensions): the width of F's tile one-hot
+
+
 @dataclass
 class ModelSpec:
     """Everything needed to rebuild an FBModel: dimensions and the network config."""
@@ -50,13 +53,18 @@ class ModelSpec:
     def from_config(cls, cfg, obs_dim: int, action_dim: int, discrete: bool,
                     domain: str | None = None) -> "ModelSpec":
         """The spec an agent's config implies for a domain's dimensions (``domain``: for ``b_input=goal``)."""
-        a = cfg.agent
+        a, n = cfg.agent, cfg.arch
+        tile_indices = goal_space_indices("goal", domain, obs_dim, key="f_tiles") if n.f_tiles else None
+        tile_features = n.f_tilings * n.f_tiles ** len(tile_indices) if tile_indices else 0
+        if tile_features > MAX_TILE_FEATURES:
+            raise ConfigError(f"f_tiles={n.f_tiles} with f_tilings={n.f_tilings} on a {len(tile_indices)}-dimensional "
+                              f"goal space gives {tile_features} one-hot features (at most {MAX_TILE_FEATURES}); "
+                              "use fewer cells")
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
                    softmax_temperature=a.softmax_temperature,
                    b_input_indices=goal_space_indices(cfg.arch.b_input, domain, obs_dim),
-                   f_tile_indices=(goal_space_indices("goal", domain, obs_dim, key="f_tiles")
-                                   if cfg.arch.f_tiles else None))
+                   f_tile_indices=tile_indices)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":

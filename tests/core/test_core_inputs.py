@@ -216,6 +216,9 @@ def test_tiles_need_a_domain_with_a_goal_space():
         ModelSpec.from_config(cfg, 24, 6, False, domain="walker")
     with pytest.raises(ConfigError, match="f_tiles needs the dataset's domain"):
         ModelSpec.from_config(cfg, 4, 2, False)
+    cfg.arch.f_tiles, cfg.arch.f_tilings = 200, 2  # 2 x 200^2 = 80 000 one-hot features on the maze's (x, y)
+    with pytest.raises(ConfigError, match="gives 80000 one-hot features \\(at most 65536\\); use fewer cells"):
+        ModelSpec.from_config(cfg, 4, 2, False, domain="point_mass_maze")
 
 
 @pytest.mark.parametrize("key, value, message", [("b_fourier_features", -1, "must be 0 \\(off\\) or positive"),
