@@ -54,7 +54,9 @@ class ModelSpec:
                     domain: str | None = None) -> "ModelSpec":
         """The spec an agent's config implies for a domain's dimensions (``domain``: for ``b_input=goal``)."""
         a, n = cfg.agent, cfg.arch
-        tile_indices = goal_space_indices("goal", domain, obs_dim, key="f_tiles") if n.f_tiles else None
+        b_indices = (None if n.b_input == "observation"
+                     else goal_space_indices(domain, obs_dim, "b_input=goal", "use b_input=observation"))
+        tile_indices = goal_space_indices(domain, obs_dim, "f_tiles", "set f_tiles=0") if n.f_tiles else None
         tile_features = n.f_tilings * n.f_tiles ** len(tile_indices) if tile_indices else 0
         if tile_features > MAX_TILE_FEATURES:
             raise ConfigError(f"f_tiles={n.f_tiles} with f_tilings={n.f_tilings} on a {len(tile_indices)}-dimensional "
@@ -63,7 +65,7 @@ class ModelSpec:
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
                    softmax_temperature=a.softmax_temperature,
-                   b_input_indices=goal_space_indices(cfg.arch.b_input, domain, obs_dim),
+                   b_input_indices=b_indices,
                    f_tile_indices=tile_indices)
 
     @classmethod
@@ -73,23 +75,18 @@ class ModelSpec:
         return cls(**data)
 
 
-def goal_space_indices(b_input: str, domain: str | None, obs_dim: int, key: str = "b_input=goal") -> list[int] | None:
-    """The observation indices B reads: None (all) for ``observation``, the domain's goal space for ``goal``.
-
-    ``key`` names the option that asked, for the error messages (``f_tiles`` asks for the goal space too).
-    """
-    if b_input == "observation":
-        return None
+def goal_space_indices(domain: str | None, obs_dim: int, option: str, off: str) -> list[int]:
+    """The observation indices of ``domain``'s goal space (the maze: position x, y), for the option that
+    reads it (``b_input=goal``, ``f_tiles``); ``off`` says in the error how to do without one."""
     from fbperl.envs.domains import domain_spec
 
     if domain is None:
-        raise ConfigError(f"{key} needs the dataset's domain (its goal space)")
+        raise ConfigError(f"{option} needs the dataset's domain (its goal space)")
     spec = domain_spec(domain)
     if spec.goal_indices is None:
-        fix = "use b_input=observation" if key == "b_input=goal" else f"set {key}=0"
-        raise ConfigError(f"{key}: domain {domain!r} defines no goal space; {fix}")
+        raise ConfigError(f"{option}: domain {domain!r} defines no goal space; {off}")
     if spec.obs_dim != obs_dim:
-        raise ConfigError(f"{key}: domain {domain!r} observations have {spec.obs_dim} dimensions, "
+        raise ConfigError(f"{option}: domain {domain!r} observations have {spec.obs_dim} dimensions, "
                           f"the data {obs_dim}")
     return list(spec.goal_indices)
 
