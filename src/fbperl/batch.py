@@ -13,6 +13,8 @@ class Batch:
 
     ``action`` is float (b, dA) for continuous domains and int64 (b,) for discrete ones.
     ``discount`` is 1 for ordinary steps and 0 for true terminals (truncation is not a terminal).
+    ``measure_obs``, when present, is the state B reads in the measure loss instead of ``next_obs``
+    (a uniformly drawn state of a K-step transition's segment: ``measure_state=segment``).
     """
 
     obs: torch.Tensor
@@ -20,6 +22,7 @@ class Batch:
     next_obs: torch.Tensor
     discount: torch.Tensor | None = None
     reward: torch.Tensor | None = None
+    measure_obs: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(**{f.name: None if (v := getattr(self, f.name)) is None else v.to(device, non_blocking=True) for f in fields(self)})

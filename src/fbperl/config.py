@@ -67,6 +67,10 @@ class AgentConfig:
     # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
     # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
     transition_steps: int = 1
+    # which state B reads in the measure loss: "next" = the transition's s' (SPEC); "segment" (K > 1, FB
+    # family without O or a value regulariser) = a uniformly drawn s_{t+k}, k in 1..K, so the measure counts
+    # every step of a K-step segment, not only its last state
+    measure_state: Literal["next", "segment"] = "next"
     discrete_policy: Literal["argmax", "softmax"] = "argmax"  # discrete actions only
     softmax_temperature: float = 0.1
     # conservative FB (VC-FB / MC-FB, Jeen et al.); "none" for every FB-PERL agent
@@ -453,6 +457,12 @@ def validate(cfg: Config) -> None:
             raise ConfigError("f_tiles needs obs_norm=true: the tiles' extent is in standard deviations of the data")
         if n.f_fourier_features:
             raise ConfigError("f_tiles and f_fourier_features are two alternative input maps of F; set one")
+    if a.measure_state == "segment":
+        if a.transition_steps == 1:
+            raise ConfigError("measure_state=segment needs transition_steps > 1 (a one-step transition has one state)")
+        if a.algorithm != "fb" or a.o_network or a.value_regulariser != "none":
+            raise ConfigError(f"measure_state=segment is for FB's measure loss; {cfg.agent_name} bootstraps "
+                              "from B(s') through O, a value network or its own maths: use measure_state=next")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
     if not 0.0 < a.polyak <= 1.0:

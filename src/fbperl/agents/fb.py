@@ -185,10 +185,12 @@ class FBAgent:
         shape = (next_obs.shape[0], self.model.spec.action_dim)
         return torch.randn(shape, generator=self.generator, device=self.device)
 
-    def _target_measure(self, next_obs: torch.Tensor, z: torch.Tensor, noise: torch.Tensor | None) -> torch.Tensor:
-        """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(s'_j), min over heads; O(s', z) replaces F^- with an O network."""
+    def _target_measure(self, next_obs: torch.Tensor, z: torch.Tensor, noise: torch.Tensor | None,
+                        measure_obs: torch.Tensor) -> torch.Tensor:
+        """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(u_j), min over heads, u = the states B reads (s' unless
+        ``measure_state=segment``); O(s', z) replaces F^- with an O network."""
         a = self.cfg.agent
-        target_b = self.target_backward(next_obs)
+        target_b = self.target_backward(measure_obs)
         if self.in_sample_value is not None:
             return self.in_sample_value(next_obs, z) @ target_b.T
         if self.model.spec.discrete:
@@ -216,7 +218,8 @@ class FBAgent:
         a = self.cfg.agent
         discount = self._discount(batch)
         noise = self._target_noise(batch.next_obs)
-        args = (batch.obs, batch.action, batch.next_obs, z, discount, noise)
+        measure_obs = batch.next_obs if batch.measure_obs is None else batch.measure_obs
+        args = (batch.obs, batch.action, batch.next_obs, measure_obs, z, discount, noise)
         total, metrics, forward, backward, f_dot_z = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
         # eager: the conservative term steps its own multiplier; value regularisers are small heads
         if a.conservative != "none":
@@ -232,19 +235,21 @@ class FBAgent:
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics
 
-    def _fb_terms(self, obs, action, next_obs, z, discount, noise):
+    def _fb_terms(self, obs, action, next_obs, measure_obs, z, discount, noise):
         """FB loss (+ orthonormality, + O's terms) of one batch: no random draw, no optimiser step.
 
-        Returns (total loss, metrics, F(s, a, z), B(s'), min_heads F^T z); this is the function
-        ``compile=true`` compiles.
+        ``measure_obs`` is what B reads: ``next_obs``, or with ``measure_state=segment`` a uniformly drawn
+        state of each K-step segment, so that the measure counts every step of it (the positive of row i
+        is then u_i and the bootstrap still starts at s'_i). Returns (total loss, metrics, F(s, a, z),
+        B(u), min_heads F^T z); this is the function ``compile=true`` compiles.
         """
         a = self.cfg.agent
         with torch.no_grad(), self._autocast():
-            target_measure = self._target_measure(next_obs, z, noise).float()
+            target_measure = self._target_measure(next_obs, z, noise, measure_obs).float()
         with self._autocast():
             action = self.model.encode_action(action)
             forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
-            backward = self.model.backward_map(next_obs)  # (b, d)
+            backward = self.model.backward_map(measure_obs)  # (b, d)
         # M = F B^T is never formed: the factored loss needs only d x d Gram matrices and T B
         fb_loss, fb_off, fb_diag = losses.fb_measure_loss_factored(forward.float(), backward.float(),
                                                                     target_measure, discount)

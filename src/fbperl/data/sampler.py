@@ -29,16 +29,23 @@ class TransitionSampler:
 
     def __init__(self, dataset: Dataset, batch_size: int = 512, seed: int = 0,
                  device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None,
-                 discrete: bool = False, steps: int = 1):
+                 discrete: bool = False, steps: int = 1, segment_states: bool = False):
         """``discrete``: the stored actions are one-hot (or score) vectors of a discrete domain; batches then
         hold their argmax as int64 (b,) indices, which is what discrete agents take.
 
         ``steps`` = K > 1: each transition is (s_t, a, s_{t+K}) over K dataset steps of one episode during
         which the stored action stayed a (data collected with ``hold >= K``), with no terminal before
         its last step: an exact transition of the K-step "hold a" decision process.
+
+        ``segment_states`` (K > 1 only): each batch also holds ``measure_obs``, the state s_{t+k} after a
+        uniformly drawn k in 1..K of the transition's segment, for a successor measure that counts every
+        step of the segment rather than only its last state (``measure_state=segment``).
         """
         self.dataset, self.batch_size = dataset, int(batch_size)
         self.steps = int(steps)
+        if segment_states and self.steps == 1:
+            raise ConfigError("measure_state=segment needs transition_steps > 1 (a one-step transition has one state)")
+        self.segment_states = bool(segment_states)
         self.starts = held_action_starts(dataset, self.steps) if self.steps > 1 else None
         if self.steps > 1 and task is not None:
             raise ConfigError("transition_steps > 1 cannot be used with a reward column (it has no K-step reward)")
@@ -80,37 +87,55 @@ class TransitionSampler:
             return self.starts[self.rng.integers(0, len(self.starts), size=size)]
         return self.rng.integers(0, len(self.dataset), size=size)
 
-    def sample(self) -> Batch:
-        """A Batch of float32 tensors on ``device``: obs, action, next_obs, discount (b,), reward (b,)."""
-        return self.batch_at(self.sample_indices())
+    def sample_segment_offsets(self, n: int) -> np.ndarray:
+        """``n`` offsets k - 1 in 0..K-1, uniform: row t + k - 1 holds s_{t+k} as its next observation."""
+        return self.rng.integers(0, self.steps, size=n)
 
-    def batch_at(self, rows: np.ndarray) -> Batch:
-        """The transitions at ``rows``, in that order (K-step ones from those rows when ``steps`` = K > 1)."""
+    def sample(self) -> Batch:
+        """A Batch of float32 tensors on ``device``: obs, action, next_obs, discount (b,), reward (b,)
+        (and ``measure_obs`` with ``segment_states``)."""
+        rows = self.sample_indices()
+        offsets = self.sample_segment_offsets(len(rows)) if self.segment_states else None
+        return self.batch_at(rows, offsets)
+
+    def batch_at(self, rows: np.ndarray, segment_offsets: np.ndarray | None = None) -> Batch:
+        """The transitions at ``rows``, in that order (K-step ones from those rows when ``steps`` = K > 1);
+        with ``segment_offsets`` (values in 0..K-1), ``measure_obs`` is row ``t + offset``'s next observation."""
         first = self._gather(rows)
         if self.steps == 1:
             return Batch(**first)
-        last = self._gather(np.asarray(rows, dtype=np.int64) + self.steps - 1)
-        return Batch(obs=first["obs"], action=first["action"], next_obs=last["next_obs"], discount=last["discount"])
+        rows = np.asarray(rows, dtype=np.int64)
+        last = self._gather(rows + self.steps - 1)
+        measure_obs = None
+        if segment_offsets is not None:
+            offsets = np.asarray(segment_offsets, dtype=np.int64)
+            if offsets.shape != rows.shape or offsets.min(initial=0) < 0 or offsets.max(initial=0) >= self.steps:
+                raise ValueError(f"segment offsets must be {rows.shape} values in 0..{self.steps - 1}")
+            measure_obs = self._gather(rows + offsets, fields=("next_obs",))["next_obs"]
+        return Batch(obs=first["obs"], action=first["action"], next_obs=last["next_obs"], discount=last["discount"],
+                     measure_obs=measure_obs)
 
-    def _gather(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
+    def _gather(self, rows: np.ndarray, fields: tuple[str, ...] | None = None) -> dict[str, torch.Tensor]:
+        """The columns ``fields`` (default: all) at ``rows``, as tensors on ``device``."""
+        wanted = self.columns if fields is None else {field: self.columns[field] for field in fields}
         if self.resident and self.device.type == "cpu":
             # numpy's gather is single-threaded: torch's parallel index_select stalls on busy CPUs
             rows = np.asarray(rows, dtype=np.int64)
-            return {field: torch.from_numpy(tensor.numpy().take(rows, axis=0)) for field, tensor in self._tensors.items()}
+            return {field: torch.from_numpy(self._tensors[field].numpy().take(rows, axis=0)) for field in wanted}
         if self.resident:
             index = torch.from_numpy(np.asarray(rows, dtype=np.int64)).to(self.device, non_blocking=True)
-            return {field: tensor.index_select(0, index) for field, tensor in self._tensors.items()}
+            return {field: self._tensors[field].index_select(0, index) for field in wanted}
         rows = np.asarray(rows, dtype=np.int64)
-        fields = {}
-        for field, name in self.columns.items():
+        out = {}
+        for field, name in wanted.items():
             # Unsorted fancy indexing: sorting the rows first was measured slower, cold and warm.
             tensor = torch.from_numpy(np.ascontiguousarray(self.dataset.gather(name, rows), dtype=np.float32))
             if self.discrete and field == "action":
                 tensor = tensor.argmax(-1)
             if self.device.type == "cuda":
                 tensor = tensor.pin_memory()
-            fields[field] = tensor.to(self.device, non_blocking=True)
-        return fields
+            out[field] = tensor.to(self.device, non_blocking=True)
+        return out
 
     def state_dict(self) -> dict[str, Any]:
         """The index RNG's state: restoring it replays the same batches from here on."""

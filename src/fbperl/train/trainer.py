@@ -55,7 +55,8 @@ class Trainer:
         discrete = domain_spec(self.domain).discrete  # Discrete Gymnasium actions: one-hot data, index batches
         self.sampler = TransitionSampler(self.dataset, batch_size=cfg.agent.batch_size, seed=t.seed,
                                          device=self.device, on_device=t.data_on_device and self.device.type == "cuda",
-                                         discrete=discrete, steps=cfg.agent.transition_steps)
+                                         discrete=discrete, steps=cfg.agent.transition_steps,
+                                         segment_states=cfg.agent.measure_state == "segment")
         obs_stats = self.dataset.observation_statistics() if cfg.arch.obs_norm else None
         self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, discrete=discrete, device=self.device,
                                 domain=self.domain, obs_stats=obs_stats)
