@@ -13,7 +13,8 @@ from fbperl.agents import config_for, make_agent
 from fbperl.agents import resolve_config
 from fbperl.errors import ConfigError
 from fbperl.model import FBModel, ModelSpec
-from fbperl.nets.inputs import Featurised, FourierFeatures, ObservationInput, TileCoding, WithInput
+from fbperl.nets.inputs import (Featurised, FourierFeatures, Joined, JoinedLinear, ObservationInput, OneHotBlock,
+                               TileCoded, TileCoding, WithInput)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -195,6 +196,54 @@ def test_psm_codebook_head_reads_the_same_tiles():
     agent = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(MAZE_MEAN, MAZE_STD))
     assert isinstance(agent.codebook_forward.net.features, TileCoding)
     assert isinstance(agent.model.forward_map.net.features, TileCoding)
+
+
+def test_joined_linear_on_a_sparse_one_hot_is_the_dense_layer_with_its_gradients():
+    torch.manual_seed(0)
+    layer = JoinedLinear(3 + 10 + 2, 5)
+    dense, other = torch.randn(4, 3), torch.randn(4, 2, requires_grad=True)
+    active = torch.tensor([[1, 7], [0, 5], [4, 9], [3, 6]])
+    hot = torch.zeros(4, 10).scatter_(-1, active, 1.0)
+    sparse_out = layer(Joined((OneHotBlock(dense, active, 10), other)))
+    sparse_grads = torch.autograd.grad(sparse_out.square().sum(), [layer.weight, layer.bias, other])
+    dense_out = layer(torch.cat([dense, hot, other], -1))
+    dense_grads = torch.autograd.grad(dense_out.square().sum(), [layer.weight, layer.bias, other])
+    torch.testing.assert_close(sparse_out, dense_out)
+    for sparse_grad, dense_grad in zip(sparse_grads, dense_grads):
+        torch.testing.assert_close(sparse_grad, dense_grad)
+    assert OneHotBlock(dense, active, 10).shape == (4, 13)
+    with pytest.raises(ValueError, match="joined input has 13 features, the layer reads 15"):
+        layer(OneHotBlock(dense, active, 10))
+
+
+@pytest.mark.parametrize("agent, f_arch", [("fb", "mlp"), ("fbperl-light", "transformer"), ("psm", "mlp")])
+def test_tile_coded_networks_equal_their_dense_twins_in_values_and_gradients(agent, f_arch):
+    """F, the actor (and PSM's codebook head) read the tiles sparsely; the same modules on the dense
+    one-hot give the same outputs and the same gradients for every parameter and for the action."""
+    cfg = config_for(agent, "demo")
+    cfg.arch.obs_norm, cfg.arch.b_input, cfg.arch.f_tiles, cfg.arch.f_arch = True, "goal", 5, f_arch
+    cfg.arch.f_dropout = 0.0  # two passes with one dropout draw each would differ
+    built = make_agent(cfg, MAZE_OBS, MAZE_ACT, domain="point_mass_maze", obs_stats=(MAZE_MEAN, MAZE_STD))
+    g = torch.Generator().manual_seed(1)
+    obs, z = torch.randn(6, MAZE_OBS, generator=g) * 0.2, torch.randn(6, cfg.agent.z_dim, generator=g)
+    networks = [built.model.forward_map, built.model.actor]
+    if agent == "psm":
+        networks.append(built.codebook_forward)
+        codes = torch.randint(0, 2, (6, cfg.agent.psm_code_bits), generator=g).float()
+    for net in networks:
+        tiled = net.net  # WithInput(normalisation, TileCoded(tiles, inner network))
+        assert isinstance(tiled, TileCoded)
+        action = torch.rand(6, MAZE_ACT, generator=g, requires_grad=True)
+        is_actor = net is built.model.actor
+        rest = (z,) if is_actor else (action, z if net is built.model.forward_map else codes)
+        wrt = list(tiled.net.parameters()) + ([] if is_actor else [action])
+        sparse_out = net(obs, *rest)
+        sparse = torch.autograd.grad(sparse_out.square().sum(), wrt)
+        dense_out = tiled.net(tiled.features(net.input_map(obs)), *rest)
+        dense = torch.autograd.grad(dense_out.square().sum(), wrt)
+        torch.testing.assert_close(sparse_out, dense_out, rtol=1e-5, atol=1e-5)
+        for sparse_grad, dense_grad in zip(sparse, dense):
+            torch.testing.assert_close(sparse_grad, dense_grad, rtol=1e-4, atol=1e-4)  # float sums reordered
 
 
 @pytest.mark.parametrize("overrides, message", [

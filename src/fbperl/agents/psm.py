@@ -78,7 +78,7 @@ from fbperl.config import Config
 from fbperl.errors import ConfigError
 from fbperl.model import FBModel, ModelSpec, as_tensor, every_action, sample_training_z, with_f_inputs
 from fbperl.nets.init import init_weights
-from fbperl.nets.inputs import set_input_statistics
+from fbperl.nets.inputs import join, set_input_statistics
 from fbperl.nets.mlp import Preprocessor, relu_mlp
 
 JOINT, BASIS_ONLY, TASK_ONLY = 0, 1, 2
@@ -140,7 +140,7 @@ class CodebookForward(nn.Module):
         self.heads = nn.ModuleList(relu_mlp(2 * feature_dim, hidden_dim, z_dim, hidden_layers) for _ in range(heads))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
-        obs_action, obs_code = torch.cat([obs, action], -1), torch.cat([obs, code], -1)
+        obs_action, obs_code = join(obs, action), join(obs, code)
         features = torch.cat([self.obs_action(obs_action), self.obs_code(obs_code)], -1)
         return torch.stack([head(features) for head in self.heads])
 

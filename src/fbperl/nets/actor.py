@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from fbperl.nets.inputs import join
 from fbperl.nets.mlp import Preprocessor
 
 
@@ -21,4 +22,4 @@ class Actor(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        return self.policy(torch.cat([self.obs(obs), self.obs_z(torch.cat([obs, z], -1))], -1))
+        return self.policy(torch.cat([self.obs(obs), self.obs_z(join(obs, z))], -1))

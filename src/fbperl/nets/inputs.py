@@ -10,6 +10,7 @@ the model's weights and restored by ``FBModel.load``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -147,11 +148,117 @@ class TileCoding(nn.Module):
         place = self.cells ** torch.arange(len(self.indices), device=g.device)
         return (cell * place).sum(-1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def active_features(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., tilings): the positions, in the one-hot block, of its ``tilings`` ones."""
         offset = torch.arange(self.tilings, device=x.device) * self.per_tiling
+        return self.cell_index(x) + offset
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The dense map [x, one-hot block] (what :meth:`sparse` stands for, column by column)."""
         hot = torch.zeros(*x.shape[:-1], self.tilings * self.per_tiling, dtype=x.dtype, device=x.device)
-        hot.scatter_(-1, self.cell_index(x) + offset, 1.0)
+        hot.scatter_(-1, self.active_features(x), 1.0)
         return torch.cat([x, hot], dim=-1)
+
+    def sparse(self, x: torch.Tensor) -> "OneHotBlock":
+        """The same map without its zeros: x and the positions of the block's ones."""
+        return OneHotBlock(x, self.active_features(x), self.tilings * self.per_tiling)
+
+
+class OneHotBlock(NamedTuple):
+    """[dense, one-hot block of width ``width`` with ones at ``active``], never materialised.
+
+    Networks join it with their other inputs (:func:`join`); the first layer reading it
+    (:class:`JoinedLinear`) multiplies the dense part and sums the weight columns at ``active`` instead
+    of multiplying a mostly-zero matrix -- the same function and gradients, far fewer operations.
+    """
+
+    dense: torch.Tensor  # (..., n)
+    active: torch.Tensor  # (..., k) int64 positions in [0, width)
+    width: int
+
+    @property
+    def shape(self) -> torch.Size:
+        return torch.Size((*self.dense.shape[:-1], self.dense.shape[-1] + self.width))
+
+
+class Joined(NamedTuple):
+    """Inputs concatenated along the last dimension in the order given, kept apart (see :func:`join`)."""
+
+    parts: tuple
+
+
+def join(*parts):
+    """``torch.cat(parts, -1)``, unless a part is a :class:`OneHotBlock`: then the parts stay apart as
+    :class:`Joined` for a :class:`JoinedLinear` to read."""
+    if all(isinstance(part, torch.Tensor) for part in parts):
+        return torch.cat(parts, -1) if len(parts) > 1 else parts[0]
+    return Joined(tuple(parts))
+
+
+class JoinedLinear(nn.Linear):
+    """``nn.Linear`` (same parameters and state-dict keys) that also reads :class:`Joined` and
+    :class:`OneHotBlock` inputs (one block at most): W [x_1, ..., x_n] + b with the dense parts multiplied
+    by their weight columns and the block's product taken as the sum of the weight columns at its ones."""
+
+    def forward(self, x) -> torch.Tensor:
+        if isinstance(x, torch.Tensor):
+            return super().forward(x)
+        dense, dense_columns, block, column = [], [], None, 0
+        for part in (x.parts if isinstance(x, Joined) else (x,)):
+            pieces = (part.dense, part) if isinstance(part, OneHotBlock) else (part,)
+            for piece in pieces:
+                if isinstance(piece, OneHotBlock):
+                    if block is not None:
+                        raise ValueError("a joined input may hold one one-hot block")
+                    block = (piece.active, column, piece.width)
+                    column += piece.width
+                else:
+                    dense.append(piece)
+                    dense_columns.append(torch.arange(column, column + piece.shape[-1], device=self.weight.device))
+                    column += piece.shape[-1]
+        if column != self.in_features:
+            raise ValueError(f"joined input has {column} features, the layer reads {self.in_features}")
+        if block is None:
+            return super().forward(torch.cat(dense, -1))
+        active, start, width = block
+        lead = dense[0].shape[:-1]
+        flat_dense = torch.cat([d.reshape(-1, d.shape[-1]) for d in dense], -1)
+        bias = self.bias if self.bias is not None else self.weight.new_zeros(self.out_features)
+        out = _SparseInputLinear.apply(flat_dense, active.reshape(-1, active.shape[-1]), torch.cat(dense_columns),
+                                       start, width, self.weight, bias)
+        return out.reshape(*lead, self.out_features)
+
+
+class _SparseInputLinear(torch.autograd.Function):
+    """y = x W[:, columns]^T + sum_k W[:, start + active_k] + b, with the weight gradient built in one
+    buffer (autograd through weight slices fills and adds a full-size zero gradient per slice) and the
+    block's columns read and written as contiguous rows of its transpose."""
+
+    @staticmethod
+    def forward(ctx, dense, active, columns, start, width, weight, bias):
+        dense_weight = weight.index_select(1, columns)  # (out, n_dense)
+        block = weight[:, start:start + width].t().contiguous()  # (width, out)
+        out = torch.addmm(bias, dense, dense_weight.t())
+        out += nn.functional.embedding_bag(active, block, mode="sum")
+        ctx.save_for_backward(dense, active, columns, dense_weight)
+        ctx.block, ctx.weight_shape = (start, width), weight.shape
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        dense, active, columns, dense_weight = ctx.saved_tensors
+        (start, width), k = ctx.block, active.shape[-1]
+        grad_dense = grad @ dense_weight if ctx.needs_input_grad[0] else None
+        grad_weight = grad_bias = None
+        if ctx.needs_input_grad[5]:
+            grad_weight = grad.new_empty(ctx.weight_shape)
+            grad_weight.index_copy_(1, columns, grad.t() @ dense)
+            grad_block = grad.new_zeros(width, grad.shape[-1]).index_add_(0, active.reshape(-1),
+                                                                          grad.repeat_interleave(k, 0))
+            grad_weight[:, start:start + width] = grad_block.t()
+        if ctx.needs_input_grad[6]:
+            grad_bias = grad.sum(0)
+        return grad_dense, None, None, None, None, grad_weight, grad_bias
 
 
 def with_tiles(net_for_dim, indices: Sequence[int] | None, cells: int, tilings: int, extent: float):
@@ -163,8 +270,16 @@ def with_tiles(net_for_dim, indices: Sequence[int] | None, cells: int, tilings: 
 
     def make(in_dim: int) -> nn.Module:
         features = TileCoding(in_dim, indices, cells, tilings, extent)
-        return Featurised(features, net_for_dim(features.out_dim))
+        return TileCoded(features, net_for_dim(features.out_dim))
     return make
+
+
+class TileCoded(Featurised):
+    """``net(tiles(x), *rest)`` with the tile coding passed sparsely (:meth:`TileCoding.sparse`): the
+    network's first layers must be :class:`JoinedLinear` and join their inputs with :func:`join`."""
+
+    def forward(self, x: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        return self.net(self.features.sparse(x), *rest)
 
 
 def with_fourier(net_for_dim, n: int, scale: float, seed: int = 0):

@@ -7,13 +7,16 @@ import math
 import torch
 from torch import nn
 
+from fbperl.nets.inputs import JoinedLinear, join
+
 
 def mlp(in_dim: int, hidden_dim: int, out_dim: int, hidden_layers: int, out_activation: nn.Module | None = None) -> nn.Sequential:
     """Linear -> LayerNorm -> Tanh on the input, then (hidden_layers - 1) x (Linear -> ReLU), then Linear.
 
-    The normalised first layer standardises raw states/actions (thesis section 5.1.2).
+    The normalised first layer standardises raw states/actions (thesis section 5.1.2); it also reads joined
+    inputs with a sparse tile coding (:func:`fbperl.nets.inputs.join`).
     """
-    layers: list[nn.Module] = [nn.Linear(in_dim, hidden_dim), nn.LayerNorm(hidden_dim), nn.Tanh()]
+    layers: list[nn.Module] = [JoinedLinear(in_dim, hidden_dim), nn.LayerNorm(hidden_dim), nn.Tanh()]
     for _ in range(hidden_layers - 1):
         layers += [nn.Linear(hidden_dim, hidden_dim), nn.ReLU()]
     layers.append(nn.Linear(hidden_dim, out_dim))
@@ -54,7 +57,7 @@ class ForwardMLP(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        features = torch.cat([self.obs_action(torch.cat([obs, action], -1)), self.obs_z(torch.cat([obs, z], -1))], -1)
+        features = torch.cat([self.obs_action(join(obs, action)), self.obs_z(join(obs, z))], -1)
         return torch.stack([head(features) for head in self.heads])
 
 
@@ -86,4 +89,4 @@ class OutOfSampleValue(nn.Module):
         self.net = mlp(obs_dim + z_dim, hidden_dim, z_dim, hidden_layers)
 
     def forward(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([obs, z], -1))
+        return self.net(join(obs, z))

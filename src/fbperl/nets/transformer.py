@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from fbperl.nets.inputs import join
 from fbperl.nets.mlp import Preprocessor, project_to_sphere
 
 
@@ -84,8 +85,8 @@ class ForwardTransformer(nn.Module):
         self.out = nn.ModuleList(nn.Linear(width * tokens, z_dim) for _ in range(heads))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        sa = self.obs_action(torch.cat([obs, action], -1))
-        sz = self.obs_z(torch.cat([obs, z], -1))
+        sa = self.obs_action(join(obs, action))
+        sz = self.obs_z(join(obs, z))
         if self.tokens == 1:
             x = self.embed(torch.cat([sz, sa], -1)).unsqueeze(1)
         else:
