@@ -253,8 +253,9 @@ class _SparseInputLinear(torch.autograd.Function):
         if ctx.needs_input_grad[5]:
             grad_weight = grad.new_empty(ctx.weight_shape)
             grad_weight.index_copy_(1, columns, grad.t() @ dense)
-            grad_block = grad.new_zeros(width, grad.shape[-1]).index_add_(0, active.reshape(-1),
-                                                                          grad.repeat_interleave(k, 0))
+            grad_block = grad.new_zeros(width, grad.shape[-1])
+            for j in range(k):  # one index_add per tiling: no (b k, out) copy of the gradient
+                grad_block.index_add_(0, active[:, j], grad)
             grad_weight[:, start:start + width] = grad_block.t()
         if ctx.needs_input_grad[6]:
             grad_bias = grad.sum(0)
