@@ -7,12 +7,13 @@
 # `maze-cpu-tiles` (the recipe `fbperl demo` trains: single Q, 20-step held-action transitions at 0.97,
 # obs_norm, B on the position, a 12-cell tile coding of the position in F and the actor, the network average
 # from 8k) for 16k updates, for `fb`, `fbperl-light` (transformer F) and `fbperl-reg` (transformer F, O and
-# the B regulariser, thesis-literal), on the demo's three datasets (collection seeds 0, 1, 2; 100k held-random
-# transitions from rest anywhere), one model seed each. About 2.5 CPU-hours: fbperl-light runs at ~13
-# updates/s, fbperl-reg ~17, fb ~22 at this size on one core.
+# the B regulariser, thesis-literal) and `psm` (the PSM issue's item 4; PSM's codebook head reads the tiles too,
+# no network average), on the demo's three datasets (collection seeds 0, 1, 2; 100k held-random
+# transitions from rest anywhere), one model seed each. About 3 CPU-hours: fbperl-light runs at ~13
+# updates/s, fbperl-reg ~17, fb and psm ~22 at this size on one core.
 name: maze_recipe_agents
-description: maze recipe round 20 - fb, fbperl-light and fbperl-reg on maze-cpu-tiles for 16k updates, 3 datasets
-agents: [fb, fbperl-light, fbperl-reg]
+description: maze recipe round 20 - fb, fbperl-light, fbperl-reg and psm on maze-cpu-tiles for 16k updates, 3 datasets
+agents: [fb, fbperl-light, fbperl-reg, psm]
 domains: [point_mass_maze]
 datasets:
   d0:
@@ -38,7 +39,6 @@ overrides:
   q_heads: 1
   transition_steps: 20
   discount: 0.97
-  acting_average_from: 8000
   lr_scheduler: none
   f_dropout: 0.0
   log_every: 1000
@@ -47,6 +47,10 @@ overrides:
   eval_episodes: 6
   z_inference_states: 10000
   device: cpu
+agent_overrides:  # the network average from 8k for the FB family; PSM acts with its online networks
+  fb: {acting_average_from: 8000}
+  fbperl-light: {acting_average_from: 8000}
+  fbperl-reg: {acting_average_from: 8000}
 resources:
   cpus_per_run: 1
   max_retries: 1
