@@ -1,0 +1,59 @@
+# The regulariser issue's narrow-data benchmark on the learning issue's recipe (maze only).
+#
+#   fbperl sweep sweeps/narrow_data_recipe.yaml --local --max-concurrent 2 --out runs/narrow_data_recipe
+#   fbperl report runs/narrow_data_recipe --out runs/narrow_data_recipe/report
+#
+# sweeps/narrow_data.yaml asks the question on one-step RND data, where no agent leaves the floor at a CPU
+# budget. This file asks it where FB does: the demo's recipe (`maze-cpu-tiles`: single Q, 20-step held-action
+# transitions at 0.97, obs_norm, B on the position, 12-cell tiles in F and the actor, the network average from
+# 8k for the FB family), 16k updates, on narrow data the recipe can read: uniform random actions held 25 steps,
+# every episode from the task's top-left start, 100k transitions (seed 0). Measured: 96.3 % of its states are in
+# the top-left room, 2.9 % top-right, 0.8 % bottom-left, none bottom-right (the recipe's own data, from rest
+# anywhere: 26 / 19 / 27 / 29 %).
+# Agents: `fb`, `vcfb`, `mcfb`, `fbperl-light` as they are (variant `base`), and `fbperl-reg` thesis-literal
+# (`base`) and ablated: O regressed on F orthogonally to z as well (`o_orth`), the B regulariser weighted 0.01
+# (`breg001`), its implicit reward detached (`bdetach`), a ridge before the inverse (`ridge`). 27 runs: 13-25
+# minutes on one core each for fb, fbperl-light and fbperl-reg; vcfb and mcfb (12 sampled actions per state)
+# ran 2-3 updates/s on a loaded core, about an hour each: 10-12 CPU-hours in all. Not run yet.
+name: narrow_data_recipe
+description: regulariser study on the maze recipe - fb, vcfb, mcfb, fbperl-light and fbperl-reg ablations on narrow held-random data from the start, 3 seeds
+agents: [fb, vcfb, mcfb, fbperl-light, fbperl-reg]
+domains: [point_mass_maze]
+datasets:
+  narrow_held:
+    path: "{sweep_dir}/data/{domain}-random-hold25-start-100k"
+    collect: {algo: random, transitions: 100000, seed: 0, episode_length: 1000, options: {hold: 25}}
+sizes: [full]
+seeds: [0, 1, 2]
+overrides:
+  net: demo
+  steps: 16000
+  batch_size: 256
+  polyak: 0.01
+  lr_actor: 1.0e-3
+  obs_norm: true
+  b_input: goal
+  f_tiles: 12
+  q_heads: 1
+  transition_steps: 20
+  discount: 0.97
+  acting_average_from: 8000
+  lr_scheduler: none
+  f_dropout: 0.0
+  log_every: 500
+  checkpoint_every: 4000
+  eval_every: 8000
+  eval_episodes: 6
+  z_inference_states: 10000
+  device: cpu
+variants:
+  base: {}
+  o_orth: {o_orthogonal_coef: 1.0}
+  breg001: {b_reg_coef: 0.01}
+  bdetach: {b_reg_detach_reward: true}
+  ridge: {b_reg_ridge: 1.0e-3}
+exclude:
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, bdetach, ridge]}
+resources:
+  cpus_per_run: 1
+  max_retries: 1
