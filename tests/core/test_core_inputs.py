@@ -212,6 +212,11 @@ def test_joined_linear_on_a_sparse_one_hot_is_the_dense_layer_with_its_gradients
     for sparse_grad, dense_grad in zip(sparse_grads, dense_grads):
         torch.testing.assert_close(sparse_grad, dense_grad)
     assert OneHotBlock(dense, active, 10).shape == (4, 13)
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # mixed precision takes autocast's dense linear
+        mixed = layer(Joined((OneHotBlock(dense, active, 10), other)))
+    assert mixed.dtype == torch.bfloat16
+    torch.testing.assert_close(mixed.float(), dense_out, rtol=0.05, atol=0.05)
+    mixed.float().sum().backward()
     with pytest.raises(ValueError, match="joined input has 13 features, the layer reads 15"):
         layer(OneHotBlock(dense, active, 10))
 

@@ -155,9 +155,7 @@ class TileCoding(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """The dense map [x, one-hot block] (what :meth:`sparse` stands for, column by column)."""
-        hot = torch.zeros(*x.shape[:-1], self.tilings * self.per_tiling, dtype=x.dtype, device=x.device)
-        hot.scatter_(-1, self.active_features(x), 1.0)
-        return torch.cat([x, hot], dim=-1)
+        return materialise(self.sparse(x))
 
     def sparse(self, x: torch.Tensor) -> "OneHotBlock":
         """The same map without its zeros: x and the positions of the block's ones."""
@@ -195,6 +193,16 @@ def join(*parts):
     return Joined(tuple(parts))
 
 
+def materialise(x) -> torch.Tensor:
+    """The dense tensor a :class:`Joined` or :class:`OneHotBlock` stands for (a tensor is returned as is)."""
+    if isinstance(x, torch.Tensor):
+        return x
+    if isinstance(x, OneHotBlock):
+        hot = x.dense.new_zeros(*x.active.shape[:-1], x.width).scatter_(-1, x.active, 1.0)
+        return torch.cat([x.dense, hot], -1)
+    return torch.cat([materialise(part) for part in x.parts], -1)
+
+
 class JoinedLinear(nn.Linear):
     """``nn.Linear`` (same parameters and state-dict keys) that also reads :class:`Joined` and
     :class:`OneHotBlock` inputs (one block at most): W [x_1, ..., x_n] + b with the dense parts multiplied
@@ -220,6 +228,8 @@ class JoinedLinear(nn.Linear):
             raise ValueError(f"joined input has {column} features, the layer reads {self.in_features}")
         if block is None:
             return super().forward(torch.cat(dense, -1))
+        if torch.is_autocast_enabled(self.weight.device.type):
+            return super().forward(materialise(x))  # mixed precision: autocast's own (dense) linear
         active, start, width = block
         lead = dense[0].shape[:-1]
         flat_dense = torch.cat([d.reshape(-1, d.shape[-1]) for d in dense], -1)
