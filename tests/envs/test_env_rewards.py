@@ -154,3 +154,24 @@ def test_quadruped_escape_rewards_leaving_the_bowl():
     assert reward("quadruped", "escape", quadruped_pose(0.6)) == pytest.approx(0.0, abs=0.05)
     assert reward("quadruped", "escape", quadruped_pose(6.0, x=35.0)) == pytest.approx(1.0, abs=1e-9)
     assert reward("quadruped", "escape", quadruped_pose(6.0, UPSIDE_DOWN, x=35.0)) < 0.01
+
+
+def test_the_maze_reward_terms_are_dm_controls_tolerance_bit_for_bit():
+    """The written-out `near` and control terms return exactly what dm_control's generic tolerance does."""
+    from dm_control.utils import rewards
+
+    from fbperl.envs.maze import TARGET_RADIUS, near_tolerance, small_control_tolerance
+
+    rng = np.random.default_rng(0)
+    distances = np.concatenate([[0.0, TARGET_RADIUS, np.nextafter(TARGET_RADIUS, 1), 2 * TARGET_RADIUS, 0.9],
+                                rng.uniform(0, 0.1, 20_000), rng.exponential(0.02, 5_000)])
+    for d in distances:
+        expected = rewards.tolerance(float(d), bounds=(0, TARGET_RADIUS), margin=TARGET_RADIUS)
+        assert near_tolerance(d) == expected, d
+    assert near_tolerance(2 * TARGET_RADIUS) == pytest.approx(0.1)
+    controls = np.concatenate([[[0.0, 0.0], [1.0, -1.0], [0.5, 0.0], [-0.999, 1.2]],
+                               rng.uniform(-1.1, 1.1, (20_000, 2)), rng.normal(0, 0.3, (5_000, 2))])
+    for u in controls:
+        expected = rewards.tolerance(u, margin=1, value_at_margin=0, sigmoid="quadratic").mean()
+        assert small_control_tolerance(u) == expected, u
+    assert small_control_tolerance([0.5, 0.0]) == 0.875

@@ -22,7 +22,6 @@ import fbperl.envs.simulator  # noqa: F401  (first: a clear error if dm_control 
 import numpy as np
 from dm_control import mujoco
 from dm_control.suite import base, common
-from dm_control.utils import rewards
 
 from fbperl.envs.domains import TaskBuild
 
@@ -129,12 +128,36 @@ class ReachTarget(base.Task):
 
     def get_reward(self, physics):
         """near(‖p − g‖) · (4 + mean tolerance(u))/5, see the module docstring."""
-        control_reward = rewards.tolerance(physics.control(), margin=1, value_at_margin=0,
-                                           sigmoid="quadratic").mean()
-        small_control = (control_reward + 4) / 5
-        near = rewards.tolerance(physics.distance_to(self._target), bounds=(0, TARGET_RADIUS),
-                                 margin=TARGET_RADIUS)
-        return near * small_control
+        small_control = (small_control_tolerance(physics.control()) + 4) / 5
+        return near_tolerance(physics.distance_to(self._target)) * small_control
+
+
+# The reward's two dm_control `tolerance` calls, written out for their fixed arguments: the same float64
+# operations in the same order (so the same values, bit for bit: tests/envs/test_env_rewards.py), without
+# the generic function's array checks and `np.where`s, which were a quarter of an environment step.
+NEAR_SCALE = float(np.sqrt(-2 * np.log(0.1)))  # dm_control's gaussian sigmoid scale at value_at_margin 0.1
+
+
+def near_tolerance(distance: float) -> float:
+    """``rewards.tolerance(distance, bounds=(0, TARGET_RADIUS), margin=TARGET_RADIUS)`` (gaussian)."""
+    distance = float(distance)
+    if 0.0 <= distance <= TARGET_RADIUS:
+        return 1.0
+    d = (-distance if distance < 0.0 else distance - TARGET_RADIUS) / TARGET_RADIUS
+    return float(np.exp(-0.5 * (d * NEAR_SCALE) ** 2))  # a scalar's ** 2 is C pow, as in dm_control
+
+
+def small_control_tolerance(control) -> float:
+    """``rewards.tolerance(control, margin=1, value_at_margin=0, sigmoid="quadratic").mean()``: 1 − u² per
+    component inside (−1, 1), 0 outside, 1 at exactly 0, averaged."""
+    values = []
+    for u in np.asarray(control, dtype=np.float64).reshape(-1).tolist():
+        if u == 0.0:
+            values.append(1.0)
+        else:
+            scaled = (-u if u < 0.0 else u) * 1.0  # distance to the bound (0) / margin 1, times scale 1
+            values.append(1 - scaled * scaled if abs(scaled) < 1 else 0.0)  # an array's ** 2 is x * x in numpy
+    return float(np.mean(values))
 
 
 def _reach_builder(target_xy: tuple[float, float]):
