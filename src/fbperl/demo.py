@@ -1,10 +1,10 @@
 """`fbperl demo`: the whole method on a laptop CPU in minutes.
 
 collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
--> relabel the four reach tasks -> train ``fbperl-light`` (FB-PERL's transformer F, single Q) on the
-measured CPU recipe (``--config maze-cpu-tiles``: ``net=demo``, normalised inputs, B on the maze's position,
-F and the actor also on a tile coding of it, exact 20-step held-action transitions, acting with the network
-average from 8k; ``--agent fb`` for the MLP F) ->
+-> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu-tiles``:
+``net=demo``, normalised inputs, B on the maze's position, F and the actor also on a tile coding of it,
+one F head on exact 20-step held-action transitions, acting with the network average from 8k;
+``--agent fbperl-light`` scores higher on the same recipe but takes ~22 minutes) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
 curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
@@ -40,7 +40,9 @@ class DemoSettings:
     collector_options: dict = field(default_factory=lambda: {"hold": 25})
     start: str = "anywhere"
     episode_length: int = 1000
-    agent: str = "fbperl-light"  # beat fb on the demo's three datasets at this budget (maze_recipe.md, round 20)
+    # fbperl-light beat fb on the demo's three datasets at this budget (maze_recipe.md, round 20), but at its
+    # ~12 updates/s here the demo would take ~22 minutes, past the 15 the demo is sized for
+    agent: str = "fb"
     recipe: str | None = RECIPE
     steps: int = 16_000  # gradient updates: 13-15 minutes in all on 2 cores (docs/results/maze_recipe.md, round 19)
     eval_every: int = 8_000

@@ -37,7 +37,7 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     assert len({(bool(x > 0), bool(y > 0)) for x, y in xy}) == 4  # every room is in the data
     arch = yaml.safe_load((out / "run" / "config.yaml").read_text())["arch"]
     assert (arch["f_tiles"], arch["obs_norm"], arch["b_input"]) == (12, True, "goal")  # the maze-cpu-tiles recipe
-    assert yaml.safe_load((out / "run" / "config.yaml").read_text())["agent_name"] == "fbperl-light"
+    assert yaml.safe_load((out / "run" / "config.yaml").read_text())["agent_name"] == "fb"
     stamp = (data_dir / "meta.json").stat().st_mtime_ns
     assert main(["demo", "--quick", "--out", str(out), "--no-progress", "--steps", "30"]) == 0
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
@@ -56,9 +56,9 @@ def test_demo_trains_another_shipped_recipe(tmp_path):
 
 @pytest.mark.slow
 def test_the_demo_reaches_far_rooms_with_seed_0(tmp_path):
-    """The whole `fbperl demo --seed 0` (fbperl-light on maze-cpu-tiles, 16k updates, ~15 minutes): measured on the
-    development machine at 16k, at least two reach targets at the controller's level, one of them in another room
-    than the start (docs/results/maze_recipe.md, round 20). Random scores 0-0.1 on every reach task."""
+    """The whole `fbperl demo --seed 0` (fb on maze-cpu-tiles, 16k updates, ~12 minutes): measured on the development
+    machine at 16k, at least two reach targets at the controller's level, one of them in another room than the start
+    (docs/results/maze_recipe.md, rounds 19-20). Random scores 0-0.1 on every reach task."""
     from fbperl.demo import DemoSettings, run_demo
 
     result = run_demo(tmp_path / "demo", DemoSettings(seed=0), progress=False)

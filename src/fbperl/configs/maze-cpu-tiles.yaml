@@ -1,9 +1,10 @@
 # The maze recipe with a tile coding of the position in F's and the actor's input (docs/results/maze_recipe.md,
 # round 19): round 16's setting (maze-cpu-20step) plus f_tiles=12.
-# The recipe `fbperl demo` trains (16k updates, 13-14.5 minutes on 2 cores). Measured as the demo, 3 seeds each on its
-# own data: reach returns 910 / 15 / 566 / 0, 7 / 783 / 710 / 0, 846 / 149 / 0 / 0 (random 0-0.1, controller ~950 / 800 /
-# 810 / 660); goals from random starts 12%. On 3 datasets at 30k updates (average from 10k): 496 / 197 / 608 / 0.
-# Use: fbperl train --agent fb --data DATASET --out RUN --config maze-cpu-tiles steps=16000
+# The recipe `fbperl demo` trains (fb, 16k updates; `--agent fbperl-light` ~22 minutes). fbperl-light on the demo's three
+# datasets (one model seed each, 6 episodes per task): reach returns 703 / 0 / 745 / 592, 669 / 16 / 722 / 17,
+# 768 / 757 / 5 / 135 (random 0-0.1, controller ~950 / 800 / 810 / 660); fb on the same: 914 / 25 / 481 / 0,
+# 132 / 171 / 768 / 1, 899 / 92 / 0 / 0. fb as the demo (round 19): goals from random starts 12%.
+# Use: fbperl train --agent fbperl-light --data DATASET --out RUN --config maze-cpu-tiles steps=16000
 # On top of the maze's domain defaults (z_dim 100; its discount 0.99 is replaced below).
 # Needs held-action data (fbperl data collect --algo random --set hold=25): 20-step transitions hold one action.
 net: demo
