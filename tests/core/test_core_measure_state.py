@@ -1,9 +1,9 @@
-"""``measure_state=segment``: B reads a uniformly drawn state of each K-step segment (sampler rows, the loss
-it enters, equality with the default when that state is s', and the refusals)."""
+"""``measure_state=segment``: B reads a uniformly drawn state of each K-step segment (the loss it enters,
+equality with the default when that state is s', and the refusals; the sampler's rows are tested in
+tests/data/test_data_sampler_steps.py)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
@@ -11,40 +11,9 @@ from fbperl import losses
 from fbperl.agents import config_for, make_agent
 from fbperl.batch import Batch
 from fbperl.config import set_key, validate
-from fbperl.data import Dataset, TransitionSampler
-from fbperl.data.collect import collect
 from fbperl.errors import ConfigError
 
 OBS_DIM, ACTION_DIM, BATCH = 4, 2, 32
-
-
-@pytest.fixture(scope="module")
-def held(tmp_path_factory):
-    path = tmp_path_factory.mktemp("held") / "maze"
-    collect("point_mass_maze", "random", 400, path, seed=0, episode_length=100, options={"hold": 10},
-            progress=False, start="anywhere")
-    return Dataset.open(path)
-
-
-def test_segment_states_are_the_next_observations_of_rows_inside_the_segment(held):
-    sampler = TransitionSampler(held, batch_size=256, seed=3, steps=4, segment_states=True)
-    rows, offsets = sampler.sample_indices(), sampler.sample_segment_offsets(256)
-    batch = sampler.batch_at(rows, offsets)
-    next_obs = np.asarray(held.array("next_observation"))
-    np.testing.assert_array_equal(batch.next_obs.numpy(), next_obs[rows + 3])  # the bootstrap state is unchanged
-    np.testing.assert_array_equal(batch.measure_obs.numpy(), next_obs[rows + offsets])  # s_{t+k}, k = offset + 1
-    assert set(offsets.tolist()) == {0, 1, 2, 3}
-    # sample() draws rows then offsets from the one generator, so a saved state replays the same batches
-    state = sampler.state_dict()
-    first = sampler.sample()
-    sampler.load_state_dict(state)
-    again = sampler.sample()
-    assert torch.equal(first.measure_obs, again.measure_obs) and torch.equal(first.obs, again.obs)
-    assert TransitionSampler(held, batch_size=8, seed=3, steps=4).sample().measure_obs is None  # off by default
-    with pytest.raises(ValueError, match="values in 0..3"):
-        sampler.batch_at(rows, offsets + 1)
-    with pytest.raises(ConfigError, match="needs transition_steps > 1"):
-        TransitionSampler(held, steps=1, segment_states=True)
 
 
 def build(**overrides):
