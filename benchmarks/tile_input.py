@@ -4,7 +4,7 @@
                                     [--threads 1] [key=value ...]
 
 On the maze recipe's setting (``maze-cpu-tiles``: 12 cells, 4 tilings, batch 256, 20-step transitions
-from a small synthetic held-action maze dataset), times full agent updates, in alternating rounds of one
+on synthetic maze-shaped batches), times full agent updates, in alternating rounds of one
 run, of
 
 - sparse: F's and the actor's first layers sum the weight columns at the tiling's ones
@@ -27,9 +27,9 @@ import time
 import torch
 
 from fbperl.agents import make_agent
+from fbperl.agents.presets import config_for
 from fbperl.batch import Batch
 from fbperl.config import apply_sources, recipe_path, set_key
-from fbperl.agents.presets import config_for
 from fbperl.nets.inputs import TileCoded
 
 MAZE_OBS, MAZE_ACT = 4, 2

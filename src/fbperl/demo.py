@@ -4,7 +4,7 @@ collect a point-mass-maze dataset (uniform random actions, each held 25 steps, f
 -> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu-tiles``:
 ``net=demo``, normalised inputs, B on the maze's position, F and the actor also on a tile coding of it,
 one F head on exact 20-step held-action transitions, acting with the network average from 8k;
-``--agent fbperl-light`` scores higher on the same recipe but takes ~22 minutes) ->
+``--agent fbperl-light`` scores higher on the same recipe but takes ~24 minutes) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
 curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
@@ -41,7 +41,7 @@ class DemoSettings:
     start: str = "anywhere"
     episode_length: int = 1000
     # fbperl-light beat fb on the demo's three datasets at this budget (maze_recipe.md, round 20), but at its
-    # ~12 updates/s here the demo would take ~22 minutes, past the 15 the demo is sized for
+    # ~12 updates/s here the demo takes ~24 minutes (measured), past the 15 the demo is sized for
     agent: str = "fb"
     recipe: str | None = RECIPE
     steps: int = 16_000  # gradient updates: 13-15 minutes in all on 2 cores (docs/results/maze_recipe.md, round 19)

@@ -14,7 +14,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="gradient updates (default 16000; evaluated at half and at the end)")
     p.add_argument("--transitions", type=int, help="dataset size (default 100000)")
-    p.add_argument("--agent", help="agent to train on the recipe (default fb; fbperl-light scores higher on it but takes ~22 minutes)")
+    p.add_argument("--agent", help="agent to train on the recipe (default fb; fbperl-light scores higher on it but takes ~24 minutes)")
     p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default maze-cpu-tiles; e.g. maze-cpu "
                                     "with --steps 10000, the one-step recipe that keeps the start room)")
     p.add_argument("--no-progress", action="store_true")

@@ -1,6 +1,6 @@
 # The maze recipe with a tile coding of the position in F's and the actor's input (docs/results/maze_recipe.md,
 # round 19): round 16's setting (maze-cpu-20step) plus f_tiles=12.
-# The recipe `fbperl demo` trains (fb, 16k updates; `--agent fbperl-light` ~22 minutes). fbperl-light on the demo's three
+# The recipe `fbperl demo` trains (fb, 16k updates; `--agent fbperl-light` ~24 minutes). fbperl-light on the demo's three
 # datasets (one model seed each, 6 episodes per task): reach returns 703 / 0 / 745 / 592, 669 / 16 / 722 / 17,
 # 768 / 757 / 5 / 135 (random 0-0.1, controller ~950 / 800 / 810 / 660); fb on the same: 914 / 25 / 481 / 0,
 # 132 / 171 / 768 / 1, 899 / 92 / 0 / 0. fb as the demo (round 19): goals from random starts 12%.
