@@ -155,8 +155,8 @@ def small_control_tolerance(control) -> float:
         if u == 0.0:
             values.append(1.0)
         else:
-            scaled = (-u if u < 0.0 else u) * 1.0  # distance to the bound (0) / margin 1, times scale 1
-            values.append(1 - scaled * scaled if abs(scaled) < 1 else 0.0)  # an array's ** 2 is x * x in numpy
+            scaled = abs(u)  # distance to the bound (0) / margin 1, times scale 1: exact
+            values.append(1 - scaled * scaled if scaled < 1 else 0.0)  # an array's ** 2 is x * x in numpy
     return float(np.mean(values))
 
 
