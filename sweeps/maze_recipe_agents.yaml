@@ -9,8 +9,9 @@
 # from 8k) for 16k updates, for `fb`, `fbperl-light` (transformer F) and `fbperl-reg` (transformer F, O and
 # the B regulariser, thesis-literal) and `psm` (the PSM issue's item 4; PSM's codebook head reads the tiles too,
 # no network average), on the demo's three datasets (collection seeds 0, 1, 2; 100k held-random
-# transitions from rest anywhere), one model seed each. About 3 CPU-hours: fbperl-light runs at ~13
-# updates/s, fbperl-reg ~17, fb and psm ~22 at this size on one core.
+# transitions from rest anywhere), model seeds 0 and 1 for fb and fbperl-light, seed 0 for fbperl-reg and psm.
+# About 5 CPU-hours: fbperl-light runs at ~12 updates/s, fbperl-reg ~17, fb and psm ~22-28 at this size on one
+# core. (Round 20 ran seed 0; seed 1 of fb and fbperl-light was added in round 21.)
 name: maze_recipe_agents
 description: maze recipe round 20 - fb, fbperl-light, fbperl-reg and psm on maze-cpu-tiles for 16k updates, 3 datasets
 agents: [fb, fbperl-light, fbperl-reg, psm]
@@ -26,7 +27,8 @@ datasets:
     path: "{sweep_dir}/data/{domain}-random-hold25-anywhere-100k-seed2"
     collect: {algo: random, transitions: 100000, seed: 2, start: anywhere, episode_length: 1000, options: {hold: 25}}
 sizes: [full]
-seeds: [0]
+seeds: [0, 1]
+exclude: [{agent: [fbperl-reg, psm], seed: 1}]
 overrides:
   net: demo
   steps: 16000

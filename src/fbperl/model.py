@@ -307,14 +307,27 @@ def sample_training_z(backward_map: nn.Module, next_obs: torch.Tensor, z_dim: in
                       generator: torch.Generator) -> torch.Tensor:
     """Training z of the FB family: Gaussian on the sqrt(d) sphere or, with probability ``mix_ratio`` per
     sample, ``backward_map`` of a random batch state (the batch's next states, permuted)."""
-    b = next_obs.shape[0]
-    gaussian = sample_gaussian_z(b, z_dim, generator, next_obs.device)
-    if mix_ratio == 0:
+    gaussian, perm, use_backward = draw_training_z(next_obs.shape[0], z_dim, mix_ratio, generator, next_obs.device)
+    if perm is None:
         return gaussian
-    perm = torch.randperm(b, generator=generator, device=next_obs.device)
     with torch.no_grad():
         backward_z = backward_map(next_obs[perm])
-    return mix_z(gaussian, backward_z, mix_ratio, generator)
+    return torch.where(use_backward, backward_z, gaussian)
+
+
+def draw_training_z(n: int, z_dim: int, mix_ratio: float, generator: torch.Generator, device: torch.device):
+    """The random draws of :func:`sample_training_z`, in its order: (Gaussian z, permutation, mask).
+
+    Row i of the training z is B(s'_perm(i)) where the mask is true, else the Gaussian; ``perm`` and the
+    mask are None when ``mix_ratio`` is 0. A caller that already computes B(s') for the whole batch can
+    form z as ``torch.where(mask, B(s')[perm], gaussian)`` without a second B forward.
+    """
+    gaussian = sample_gaussian_z(n, z_dim, generator, device)
+    if mix_ratio == 0:
+        return gaussian, None, None
+    perm = torch.randperm(n, generator=generator, device=device)
+    use_backward = torch.rand(n, 1, generator=generator, device=device) < mix_ratio
+    return gaussian, perm, use_backward
 
 
 def mix_z(gaussian_z: torch.Tensor, backward_z: torch.Tensor, mix_ratio: float, generator: torch.Generator) -> torch.Tensor:

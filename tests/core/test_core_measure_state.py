@@ -36,7 +36,7 @@ def test_b_reads_the_segment_state_and_the_target_bootstraps_from_the_next_state
     agent, batch = build(), make_batch()
     z = agent.sample_z(batch.next_obs)
     gamma = torch.full((BATCH,), agent.cfg.agent.discount)
-    total, metrics, forward, backward, _ = agent._fb_terms(batch.obs, batch.action, batch.next_obs,
+    total, metrics, forward, backward, _, _ = agent._fb_terms(batch.obs, batch.action, batch.next_obs,
                                                            batch.measure_obs, z, gamma, torch.zeros(BATCH, ACTION_DIM))
     model = agent.model
     with torch.no_grad():

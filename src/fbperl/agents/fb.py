@@ -4,7 +4,8 @@ Variants are switches of :class:`~fbperl.config.AgentConfig` (single/double Q, O
 B regulariser, conservative penalty); the maths of each term lives in :mod:`fbperl.losses`.
 One update (SPEC section 3):
 
-1. z_i: Gaussian on the sqrt(d) sphere, or B(s'_perm(i)) with probability ``mix_ratio``;
+1. z_i: Gaussian on the sqrt(d) sphere, or B(s'_perm(i)) with probability ``mix_ratio`` (taken from the
+   FB step's own B(s') forward where that is the same computation: :meth:`FBAgent._shares_backward_z`);
 2. FB step on F, B (and O): measure loss + orthonormality (+ expectile loss for O, + B regulariser);
 3. actor step: maximise min_heads F(s, pi(s, z), z)^T z (continuous actions only);
 4. Polyak update of the F and B targets.
@@ -29,7 +30,7 @@ from fbperl.agents.training import frozen_copy, make_optimizer, make_scheduler, 
 from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
 from fbperl.config import Config, TrainConfig, validate_for_device
-from fbperl.model import FBModel, ModelSpec, sample_training_z
+from fbperl.model import FBModel, ModelSpec, draw_training_z, sample_training_z
 from fbperl.nets import OutOfSampleValue
 from fbperl.nets.init import init_weights
 from fbperl.nets.inputs import set_input_statistics, with_input
@@ -92,6 +93,7 @@ class FBAgent:
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(cfg.train.seed + 1)
         self.autocast = cfg.train.autocast == "bf16"
+        self.shares_backward_z = self._shares_backward_z()
         self.step = 0
         # the conservative penalty (VC-FB / MC-FB) keeps a learnt Lagrange multiplier
         self.log_alpha = None
@@ -151,14 +153,31 @@ class FBAgent:
         return sample_training_z(self.model.backward_map, next_obs, self.cfg.agent.z_dim, self.cfg.agent.mix_ratio,
                                  self.generator)
 
+    def _shares_backward_z(self) -> bool:
+        """Whether the mixed z's B(s'_perm) can be read off the FB step's B(s') forward, giving the same values.
+
+        It can when B reads s' (``measure_state=next``), runs in float32 (no autocast: sample_z's B is not
+        autocast) and draws no dropout masks (a second forward would draw new ones). The rows of a
+        batch's B(s') do not depend on their order, so B(s')[perm] is B(s'[perm]) (checked bit for bit in
+        tests/core/test_core_shared_backward_z.py); it saves one B forward per update (4-5 % of an
+        FB-PERL-light update at ``net=demo``, benchmarks/README.md).
+        """
+        a = self.cfg.agent
+        dropout = any(isinstance(m, nn.Dropout) and m.p > 0 for m in self.model.backward_map.modules())
+        return a.mix_ratio > 0 and a.measure_state == "next" and not self.autocast and not dropout
+
     # -- update -------------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One gradient update of every network; returns named scalar metrics (device tensors)."""
         cuda_graphs = self.compile_mode == "reduce-overhead"
         if cuda_graphs:
             torch.compiler.cudagraph_mark_step_begin()  # this update's graph outputs may overwrite the last one's
-        z = self.sample_z(batch.next_obs)
-        metrics = self._update_fb(batch, z)
+        a = self.cfg.agent
+        if self.shares_backward_z:  # z is formed inside the FB terms, from their own B(s')
+            z, mix = None, draw_training_z(batch.next_obs.shape[0], a.z_dim, a.mix_ratio, self.generator, self.device)
+        else:
+            z, mix = self.sample_z(batch.next_obs), None
+        metrics, z = self._update_fb(batch, z, mix)
         if self.model.actor is not None:
             metrics.update(self._update_actor(batch.obs, z))
         if cuda_graphs:
@@ -214,13 +233,14 @@ class FBAgent:
         chosen = (weights[None, :, :, None] * target_f).sum(2)  # (heads, b, d)
         return losses.min_over_heads(chosen @ target_b.T)
 
-    def _update_fb(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
+    def _update_fb(self, batch: Batch, z: torch.Tensor | None, mix=None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """The FB step; returns its metrics and the training z (formed from ``mix`` when z is None)."""
         a = self.cfg.agent
         discount = self._discount(batch)
         noise = self._target_noise(batch.next_obs)
         measure_obs = batch.next_obs if batch.measure_obs is None else batch.measure_obs
-        args = (batch.obs, batch.action, batch.next_obs, measure_obs, z, discount, noise)
-        total, metrics, forward, backward, f_dot_z = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
+        args = (batch.obs, batch.action, batch.next_obs, measure_obs, z, discount, noise, mix)
+        total, metrics, forward, backward, f_dot_z, z = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
         # eager: the conservative term steps its own multiplier; value regularisers are small heads
         if a.conservative != "none":
             total = total + self._conservative_term(batch, z, forward, backward, metrics)
@@ -233,23 +253,31 @@ class FBAgent:
         metrics.update(_measure_diagnostics(forward.detach().float(), backward.detach().float(), with_condition))
         metrics["fz"] = f_dot_z.detach().mean()
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
-        return metrics
+        return metrics, z
 
-    def _fb_terms(self, obs, action, next_obs, measure_obs, z, discount, noise):
+    def _fb_terms(self, obs, action, next_obs, measure_obs, z, discount, noise, mix=None):
         """FB loss (+ orthonormality, + O's terms) of one batch: no random draw, no optimiser step.
 
         ``measure_obs`` is what B reads: ``next_obs``, or with ``measure_state=segment`` a uniformly drawn
         state of each K-step segment, so that the measure counts every step of it (the positive of row i
         is then u_i and the bootstrap still starts at s'_i). Returns (total loss, metrics, F(s, a, z),
-        B(u), min_heads F^T z); this is the function ``compile=true`` compiles.
+        B(u), min_heads F^T z, z); this is the function ``compile=true`` compiles.
+
+        ``mix`` = (Gaussian z, permutation, mask) of :func:`~fbperl.model.draw_training_z` (then ``z`` is
+        None): z is formed here from this step's B(s'), B(s'_perm(i)) where the mask is true.
         """
         a = self.cfg.agent
+        if mix is not None:
+            gaussian, perm, use_backward = mix
+            backward = self.model.backward_map(measure_obs)  # (b, d); measure_obs is next_obs here
+            z = torch.where(use_backward, backward.detach()[perm], gaussian)
         with torch.no_grad(), self._autocast():
             target_measure = self._target_measure(next_obs, z, noise, measure_obs).float()
         with self._autocast():
             action = self.model.encode_action(action)
             forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
-            backward = self.model.backward_map(measure_obs)  # (b, d)
+            if mix is None:
+                backward = self.model.backward_map(measure_obs)  # (b, d)
         # M = F B^T is never formed: the factored loss needs only d x d Gram matrices and T B
         fb_loss, fb_off, fb_diag = losses.fb_measure_loss_factored(forward.float(), backward.float(),
                                                                     target_measure, discount)
@@ -261,7 +289,7 @@ class FBAgent:
         f_dot_z = losses.min_over_heads((forward.float() * z).sum(-1))  # (b,)
         if self.in_sample_value is not None:
             total = total + self._in_sample_terms(obs, next_obs, z, forward, f_dot_z, backward, discount, metrics)
-        return total, metrics, forward, backward, f_dot_z
+        return total, metrics, forward, backward, f_dot_z, z
 
     def _in_sample_terms(self, obs, next_obs, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
         """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
