@@ -143,3 +143,20 @@ def test_local_threads_follow_cpus_per_run_when_given(root):
     assert threads() == {"1"}
     run_sweep(path, options(out=root / "from_cli", cpus_per_run=2, max_concurrent=2))
     assert threads() == {"2"}
+
+
+def test_started_runs_accept_the_same_config_from_reordered_overrides(root, capsys):
+    """Moving a key between a sweep file's layers (here: into agent_overrides) resolves to the same
+    config, so the finished runs stay finished; a layer that changes the resolved config is refused."""
+    path = write_sweep(root, overrides={"net": "demo", "steps": 10, "polyak": 0.02})
+    run_sweep(path, options())
+    moved = write_sweep(root, overrides={"net": "demo", "steps": 10},
+                        agent_overrides={"fb": {"polyak": 0.02}, "fbperl-light": {"polyak": 0.02}})
+    outcome = run_sweep(moved, options())
+    assert set(outcome.states.values()) == {"finished"}
+    assert sum(line.startswith("train ") for line in fakes.calls(root)) == 4  # nothing trained again
+    # the same keys where a later layer overrides an earlier one: fb's runs now resolve to another polyak
+    changed = write_sweep(root, overrides={"net": "demo", "steps": 10, "polyak": 0.02},
+                          agent_overrides={"fb": {"polyak": 0.05}})
+    assert main(["sweep", str(changed), "--local"]) == 2
+    assert "run fb/point_mass_maze/random/full/seed0 was started with a different overrides" in capsys.readouterr().err

@@ -20,6 +20,7 @@ import os
 import re
 import socket
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +157,8 @@ class Manifest:
             old = self.runs.get(spec.name)
             new = spec.to_dict()
             if old is not None and self._started(spec.name):
-                changed = [k for k in IDENTITY_FIELDS if _comparable(old.get(k)) != _comparable(new[k])]
+                changed = [k for k in IDENTITY_FIELDS if _comparable(old.get(k)) != _comparable(new[k])
+                           and not (k == "overrides" and _same_config(spec, old.get(k)))]
                 if changed:
                     raise SweepStateError(
                         f"{self.sweep_dir}: run {spec.name} was started with a different {changed[0]} "
@@ -199,3 +201,20 @@ class Manifest:
 
 def _comparable(value: Any) -> Any:
     return list(value) if isinstance(value, (list, tuple)) else value
+
+
+def _same_config(spec, old_overrides: Any) -> bool:
+    """Whether ``old_overrides`` resolve to the config ``spec``'s overrides resolve to (e.g. the same keys
+    moved between a sweep file's layers): then the started run is the same run. An order that changes
+    the result (``net`` after a width, a key given twice) resolves differently and is still refused."""
+    from fbperl.agents import resolve_config
+
+    if not isinstance(old_overrides, (list, tuple)):
+        return False
+    old_spec = replace(spec, overrides=tuple(old_overrides))
+    try:
+        configs = [resolve_config(s.agent, None, s.config_overrides(), domain=s.domain).to_dict()
+                   for s in (old_spec, spec)]
+    except FbperlError:  # a key that no longer exists, say: not provably the same run
+        return False
+    return configs[0] == configs[1]
