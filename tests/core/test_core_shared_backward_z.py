@@ -21,12 +21,7 @@ from fbperl.nets.transformer import BackwardTransformer
 OBS_DIM, ACTION_DIM, BATCH = 4, 2, 64
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # bit-for-bit comparisons: one thread
 
 
 def build(agent_name: str, **overrides):
