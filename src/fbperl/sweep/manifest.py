@@ -206,7 +206,7 @@ def _comparable(value: Any) -> Any:
 def _same_config(spec, old_overrides: Any) -> bool:
     """Whether ``old_overrides`` resolve to the config ``spec``'s overrides resolve to (e.g. the same keys
     moved between a sweep file's layers): then the started run is the same run. An order that changes
-    the result (``net`` after a width, a key given twice) resolves differently and is still refused."""
+    the result (a key given in two layers, the later value winning) resolves differently and is still refused."""
     from fbperl.agents import resolve_config
 
     if not isinstance(old_overrides, (list, tuple)):
