@@ -8,6 +8,12 @@ Two ways, both only in the main thread and never for a signal the process was st
   its state and raises :class:`~fbperl.errors.Interrupted`. A second signal raises it at once.
 - :func:`interrupt_on_signals` for everything else: the signal raises ``Interrupted`` where the code
   is, so the usual clean-up on error runs (an import removes its partial folder).
+
+Python drops an exception raised inside ``__del__`` or a weakref callback (it prints "Exception
+ignored in ..."), and a signal can land there (a ``ZipFile`` closed by ``np.load``'s clean-up).
+So the signal is also remembered: :func:`raise_if_interrupted` raises it again before work that
+must not follow a stop request (a dataset writer publishing its folder), and the block itself
+raises it on a normal exit.
 """
 
 from __future__ import annotations
@@ -90,12 +96,30 @@ def stop_requests(action: str = "the step in flight") -> Iterator[StopRequest]:
         yield request
 
 
+_received: int | None = None  # the signal that interrupt_on_signals' handler raised, if any
+
+
 def _raise(signum: int, _frame) -> None:
+    global _received
+    _received = signum
     raise Interrupted(signum)
+
+
+def raise_if_interrupted() -> None:
+    """Raise :class:`~fbperl.errors.Interrupted` again for a signal whose first raise was swallowed."""
+    if _received is not None:
+        raise Interrupted(_received)
 
 
 @contextlib.contextmanager
 def interrupt_on_signals() -> Iterator[None]:
-    """SIGINT/SIGTERM raise :class:`~fbperl.errors.Interrupted` wherever the block is."""
-    with _handlers(_raise):
-        yield
+    """SIGINT/SIGTERM raise :class:`~fbperl.errors.Interrupted` wherever the block is, and again on
+    the block's normal exit if that first raise was swallowed."""
+    global _received
+    _received = None
+    try:
+        with _handlers(_raise):
+            yield
+            raise_if_interrupted()
+    finally:
+        _received = None

@@ -31,6 +31,7 @@ from fbperl.data.format import (
 )
 from fbperl.errors import DatasetError
 from fbperl.files import atomic_write_json, remove_stale_temp_files
+from fbperl.interrupts import raise_if_interrupted
 
 PROGRESS_JSON = "progress.json"
 
@@ -143,6 +144,7 @@ class DatasetWriter:
         observations (T+1, dO), actions (T, dA), physics (T, dP) = state at s_{t+1},
         rewards {task: (T,)} as returned by the environment, discount (T,) (default ones).
         """
+        raise_if_interrupted()
         columns = self._episode_columns(observations, actions, physics, rewards, discount)
         if not self._files:
             self.reward_tasks = list(rewards or {})
@@ -209,6 +211,7 @@ class DatasetWriter:
         """Fix the headers, checksum every array, write meta.json, publish OUT."""
         if self._closed:
             return self.out
+        raise_if_interrupted()  # a stop signal whose exception was swallowed must not publish OUT
         if self.transitions == 0:
             raise DatasetError(f"{self.out}: no transitions were written")
         for fh in self._files.values():
