@@ -102,7 +102,7 @@ def test_random_collector_holds_each_draw_for_hold_steps(tmp_path):
                    options={"hold": 25}, progress=False, start="anywhere")
     data = Dataset.open(path)
     actions, episode = np.asarray(data.action), np.asarray(data.episode)
-    assert data.meta["collection"]["config"] == {"hold": 25}
+    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.0}
     for e in np.unique(episode):
         rows = actions[episode == e]
         assert len(rows) == 200
@@ -119,6 +119,30 @@ def test_random_collector_holds_each_draw_for_hold_steps(tmp_path):
         make_explorer("random", "point_mass_maze", 0, {"hold": 0})
     with pytest.raises(ConfigError, match="unknown random collector option"):
         make_explorer("random", "point_mass_maze", 0, {"holdd": 3})
+
+
+def test_random_collector_rest_holds_the_zero_action_and_the_mass_slows_down(tmp_path):
+    from fbperl.data import Dataset
+    from fbperl.data.collect import make_explorer
+    from fbperl.errors import ConfigError
+
+    path = collect("point_mass_maze", "random", 4000, tmp_path / "rest", seed=0, episode_length=1000,
+                   options={"hold": 25, "rest": 0.5}, progress=False, start="anywhere")
+    data = Dataset.open(path)
+    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.5}
+    blocks = np.asarray(data.action).reshape(-1, 25, 2)
+    assert np.all(blocks == blocks[:, :1]), "a rest is held like any draw"
+    resting = np.all(blocks[:, 0] == 0, axis=1)
+    assert 0.35 < resting.mean() < 0.65, resting.mean()  # 160 blocks, p = 0.5
+    moving = blocks[~resting, 0]
+    assert np.all(np.abs(moving) <= 1) and len(np.unique(moving[:, 0])) == len(moving)
+    # the mass loses speed while it rests: the data shows it coming to a stop, not only leaning on walls
+    speed = np.linalg.norm(np.asarray(data.next_observation)[:, 2:].reshape(-1, 25, 2), axis=-1)
+    assert np.median(speed[resting, -1] / np.maximum(speed[resting, 0], 1e-6)) < 0.5
+    for bad, message in (({"hold": 25, "rest": 1.5}, "rest=1.5: must be a probability"),
+                         ({"rest": 0.2}, "rest needs hold > 1")):
+        with pytest.raises(ConfigError, match=message):
+            make_explorer("random", "point_mass_maze", 0, bad)
 
 
 def test_held_random_actions_move_the_maze_mass_farther(tmp_path):

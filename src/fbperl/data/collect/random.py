@@ -5,6 +5,12 @@
 local jitters. Holding each draw for ``hold`` steps keeps the actions uniform over the box while the
 mass builds up speed (measured over 200 steps from random starts: hold 1 -> 0.021 m, 10 -> 0.057 m,
 25 -> 0.073 m, 50 -> 0.114 m displacement; velocity spread x1, x2.7, x3.6, x4.0).
+
+Held uniform draws almost never stand still away from a wall: on the maze's demo data (hold 25) only 3 % of
+20-step stretches in open floor move the mass less than 0.5 cm, against 15 % next to a wall, where pushing
+into it keeps the mass in place. An agent trained on that data learns that the way to stay near a goal is
+to lean on the nearest wall, and ends its goal episodes there, 4 cm off. ``rest=p`` makes each held draw
+the zero action with probability p, so the data also shows the mass coasting to rest in open floor.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from fbperl.errors import ConfigError
 @dataclass
 class RandomConfig:
     hold: int = 1  # steps each uniform draw is repeated for (per environment; 1 = i.i.d. per step)
+    rest: float = 0.0  # probability that a held draw is the zero action (needs hold > 1; 0 = uniform only)
 
 
 class RandomExplorer(Explorer):
@@ -30,6 +37,10 @@ class RandomExplorer(Explorer):
         super().__init__(obs_dim, action_dim, seed, config or RandomConfig())
         if self.config.hold < 1:
             raise ConfigError(f"random collector option hold={self.config.hold}: must be at least 1")
+        if not 0.0 <= self.config.rest <= 1.0:
+            raise ConfigError(f"random collector option rest={self.config.rest}: must be a probability in [0, 1]")
+        if self.config.rest > 0 and self.config.hold == 1:
+            raise ConfigError("random collector option rest needs hold > 1 (a rest is a held zero action)")
         self._held: dict[int, tuple[np.ndarray, int]] = {}  # env id -> (action, steps left)
 
     def begin_episode(self, env_id: int) -> None:
@@ -42,10 +53,16 @@ class RandomExplorer(Explorer):
         for row, env_id in enumerate(env_ids):
             action, left = self._held.get(env_id, (None, 0))
             if left == 0:
-                action, left = self.rng.uniform(-1.0, 1.0, size=self.action_dim).astype(np.float32), self.config.hold
+                action, left = self._draw(), self.config.hold
             actions[row] = action
             self._held[env_id] = (action, left - 1)
         return actions
+
+    def _draw(self) -> np.ndarray:
+        """One held action: uniform over the box, or zero with probability ``rest`` (no extra draw at 0)."""
+        if self.config.rest > 0 and self.rng.random() < self.config.rest:
+            return np.zeros(self.action_dim, dtype=np.float32)
+        return self.rng.uniform(-1.0, 1.0, size=self.action_dim).astype(np.float32)
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "held": {int(k): (v[0].tolist(), int(v[1])) for k, v in self._held.items()}}
