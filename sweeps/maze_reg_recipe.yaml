@@ -7,6 +7,11 @@
 # measure, trains B. This round keeps everything else and stops that gradient (b_reg_detach_reward=true, so
 # the term trains F only, as controllable_agent's implicit-reward Q-loss does), at the thesis's weight 1 and
 # at controllable_agent's 0.01. Same three datasets (the demo's), model seed 0, as rounds 20-21.
+# Measured on data seed 0: both at the floor (TL 0-3), though B is now orthonormal (loss -95, condition ~100).
+# The regulariser's loss is 3e8 at update 1000: early on B's batch covariance has condition ~1e5, so
+# r_hat = B^T C^-1 z is huge and even at weight 0.01 the term swamps F's FB loss (F.z reaches 22 at 16k
+# against fbperl-light's 211). So the two detach variants ran on d0 only, and a ridge of 0.1 on C (which caps
+# C^-1 at 10; C's eigenvalues average 1 on the sqrt(d) sphere) is tried with the thesis's gradient and detached.
 name: maze_reg_recipe
 description: maze recipe round 22 - fbperl-reg with its B regulariser detached from B (weights 1 and 0.01) on maze-cpu-tiles, 16k updates, 3 datasets
 agents: [fbperl-reg]
@@ -47,6 +52,9 @@ overrides:
 variants:  # round 21's thesis-literal fbperl-reg (b_reg_coef 1, gradient into B through r_hat) is the reference
   detach: {b_reg_detach_reward: true}
   detach_c001: {b_reg_detach_reward: true, b_reg_coef: 0.01}
+  ridge01: {b_reg_ridge: 0.1}
+  ridge01_detach: {b_reg_ridge: 0.1, b_reg_detach_reward: true}
+exclude: [{variant: [detach, detach_c001], dataset: [d1, d2]}]
 resources:
   cpus_per_run: 1
   max_retries: 1
