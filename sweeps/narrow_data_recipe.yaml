@@ -12,7 +12,8 @@
 # anywhere: 26 / 19 / 27 / 29 %).
 # Agents: `fb`, `vcfb`, `mcfb`, `fbperl-light` as they are (variant `base`), and `fbperl-reg` thesis-literal
 # (`base`) and ablated: O regressed on F orthogonally to z as well (`o_orth`), the B regulariser weighted 0.01
-# (`breg001`), its implicit reward detached (`bdetach`), a ridge before the inverse (`ridge`). 27 runs: 13-25
+# (`breg001`), its implicit reward detached (`bdetach`), a ridge of 0.1 before the inverse (`ridge`; round 22 of
+# docs/results/maze_recipe.md: the only fbperl-reg setting off the floor on the broad recipe). 27 runs: 13-25
 # minutes on one core each for fb, fbperl-light and fbperl-reg; vcfb and mcfb (12 sampled actions per state)
 # ran 2-3 updates/s on a loaded core, about an hour each: 10-12 CPU-hours in all. Not run yet.
 name: narrow_data_recipe
@@ -51,7 +52,7 @@ variants:
   o_orth: {o_orthogonal_coef: 1.0}
   breg001: {b_reg_coef: 0.01}
   bdetach: {b_reg_detach_reward: true}
-  ridge: {b_reg_ridge: 1.0e-3}
+  ridge: {b_reg_ridge: 0.1}  # 0.1, not 1e-3: on the broad recipe (round 22) 0.1 is what removes the start-up blow-up
 exclude:
   - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, bdetach, ridge]}
 resources:
