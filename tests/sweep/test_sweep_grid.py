@@ -160,3 +160,13 @@ def test_variants_are_an_axis_of_named_override_sets_with_a_report_label(tmp_pat
         expand(parse_sweep({**BASE, "variants": {"bad": {"obs_nrm": True}}}, source="s.yaml"), tmp_path)
     with pytest.raises(SweepFileError, match="'label' is set by the grid's 'variants'"):
         parse_sweep({**BASE, "overrides": {"label": "x"}}, source="s.yaml")
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_file_expands_and_every_run_resolves(path, tmp_path):
+    """A key misspelt in any committed sweep file (or one that a later change renamed) fails here, not hours in."""
+    g = load_sweep(path)
+    specs = expand(g, tmp_path / g.name, data_root=tmp_path)
+    assert specs and len({s.name for s in specs}) == len(specs)
+    for spec in specs:
+        resolve_config(spec.agent, overrides=spec.config_overrides(), domain=spec.domain)
