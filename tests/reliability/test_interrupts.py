@@ -49,21 +49,14 @@ def _episode(length: int = 5):
     return (rng.normal(size=(length + 1, 4)), rng.uniform(-1, 1, size=(length, 2)), rng.normal(size=(length, 4)))
 
 
-def test_a_writer_does_not_publish_after_a_swallowed_signal(tmp_path):
+@pytest.mark.parametrize("then_add", [False, True], ids=["then_publish", "then_add_an_episode"])
+def test_a_writer_neither_publishes_nor_adds_after_a_swallowed_signal(tmp_path, then_add):
     out = tmp_path / "ds"
     with pytest.raises(Interrupted), interrupt_on_signals():
         with DatasetWriter(out, domain="point_mass_maze", collector="test") as writer:
             writer.add_episode(*_episode())
             _swallow_a_sigterm()
-    assert not out.exists() and not partial_path(out).exists()
-
-
-def test_a_writer_stops_adding_episodes_after_a_swallowed_signal(tmp_path):
-    out = tmp_path / "ds"
-    with pytest.raises(Interrupted), interrupt_on_signals():
-        with DatasetWriter(out, domain="point_mass_maze", collector="test") as writer:
-            writer.add_episode(*_episode())
-            _swallow_a_sigterm()
-            writer.add_episode(*_episode())
-            pytest.fail("add_episode went on after the signal")
+            if then_add:
+                writer.add_episode(*_episode())
+                pytest.fail("add_episode went on after the signal")
     assert not out.exists() and not partial_path(out).exists()
