@@ -168,12 +168,15 @@ def test_a_labelled_run_is_its_own_group_named_agent_colon_label(make_run, tmp_p
 def test_held_random_action_data_is_its_own_dataset_group(make_run, tmp_path):
     import json
 
-    for name, hold in (("iid", 1), ("held", 25)):
+    for seed, (name, config) in enumerate((("iid", {"hold": 1}), ("held", {"hold": 25}),
+                                           ("held0", {"hold": 25, "rest": 0.0}), ("rests", {"hold": 25, "rest": 0.2}))):
         data = tmp_path / f"data-{name}"
         data.mkdir()
-        (data / "meta.json").write_text(json.dumps({"collector": "random", "collection": {"config": {"hold": hold}}}))
-        run = make_run(name, agent="fb", domain="point_mass_maze")
+        (data / "meta.json").write_text(json.dumps({"collector": "random", "collection": {"config": config}}))
+        run = make_run(name, agent="fb", domain="point_mass_maze", seed=seed)
         info = json.loads((run / "run.json").read_text())
         (run / "run.json").write_text(json.dumps({**info, "dataset": f"maze-{name}", "dataset_path": str(data)}))
     groups, _ = group_runs(load_runs([tmp_path / "runs"]))
-    assert sorted(g.key.dataset for g in groups) == ["random", "random-hold25"]
+    # rest=0 (newer datasets record it) is the same data as before the option; rests are other data
+    assert sorted((g.key.dataset, len(g.runs)) for g in groups) == [("random", 1), ("random-hold25", 2),
+                                                                     ("random-hold25-rest0.2", 1)]

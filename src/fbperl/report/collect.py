@@ -209,9 +209,10 @@ def _dataset_collector(info: dict[str, Any]) -> str | None:
     if info.get("dataset_path") and meta.is_file():
         try:
             data = json.loads(meta.read_text())
-            hold = int(((data.get("collection") or {}).get("config") or {}).get("hold", 1))
-            if data.get("collector") == "random" and hold > 1:
-                return f"random-hold{hold}"  # held random actions are other data than i.i.d. ones
+            options = (data.get("collection") or {}).get("config") or {}
+            hold, rest = int(options.get("hold", 1)), float(options.get("rest", 0.0))
+            if data.get("collector") == "random" and hold > 1:  # held random actions are other data than i.i.d.
+                return f"random-hold{hold}" + (f"-rest{rest:g}" if rest > 0 else "")  # and rests other again
             candidates.append(data.get("collector"))
         except (OSError, ValueError, AttributeError, TypeError):
             pass  # the dataset may live elsewhere; the name is still a hint
