@@ -24,6 +24,7 @@ import torch
 from fbperl.agents import load_model
 from fbperl.envs.maze import GOAL_SUCCESS_RADIUS, GOALS, goal_observation
 from fbperl.evaluate import RolloutJob, rollout_jobs
+from fbperl.losses import implicit_reward
 
 CORNERS = [name for name in GOALS if name.endswith("outer_corner")]
 
@@ -71,10 +72,9 @@ def effective_reward_peaks(model, dataset_dir: str, n_states: int = 20_000) -> N
     rows = np.sort(np.random.default_rng(0).choice(len(observations), min(n_states, len(observations)), replace=False))
     sample = torch.as_tensor(np.asarray(observations[rows]), dtype=torch.float32)
     backward = model.backward(sample)
-    inverse = torch.linalg.inv(backward.T @ backward / len(backward))
     positions = sample[:, :2].numpy()
     for name, xy in GOALS.items():
-        reward = (backward @ (inverse @ model.infer_z_from_goal(state(xy)[0]))).numpy()
+        reward = implicit_reward(backward, model.infer_z_from_goal(state(xy)[0])).numpy()  # B^T C^-1 z per state
         top = np.argsort(reward)[-20:]
         print(f"{name:26s} its 20 highest-reward dataset states lie "
               f"{100 * np.median(np.linalg.norm(positions[top] - np.asarray(xy), axis=1)):.1f} cm from it (median)")
