@@ -134,6 +134,11 @@ class NetworkConfig:
     f_tiles: int = 0
     f_tilings: int = 4
     f_tile_extent: float = 2.0
+    # B reads, besides its (normalised) input, a tile coding of its goal-space part, in the same way: a sharper
+    # goal kernel B(s)^T B(g) than a smooth MLP on the position gives; 0 = off. Needs obs_norm and a goal space
+    b_tiles: int = 0
+    b_tilings: int = 4
+    b_tile_extent: float = 2.0
 
 
 @dataclass
@@ -446,17 +451,21 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{prefix}_fourier_features={features} must be 0 (off) or positive")
         if not scale > 0:
             raise ConfigError(f"{prefix}_fourier_scale={scale} must be positive")
-    if n.f_tiles < 0:
-        raise ConfigError(f"f_tiles={n.f_tiles} must be 0 (off) or positive")
-    if n.f_tiles:
-        if n.f_tilings < 1:
-            raise ConfigError(f"f_tilings={n.f_tilings} must be positive")
-        if not n.f_tile_extent > 0:
-            raise ConfigError(f"f_tile_extent={n.f_tile_extent} must be positive")
+    for prefix, network in (("f", "F"), ("b", "B")):
+        cells, tilings, extent = (getattr(n, f"{prefix}_{key}") for key in ("tiles", "tilings", "tile_extent"))
+        if cells < 0:
+            raise ConfigError(f"{prefix}_tiles={cells} must be 0 (off) or positive")
+        if not cells:
+            continue
+        if tilings < 1:
+            raise ConfigError(f"{prefix}_tilings={tilings} must be positive")
+        if not extent > 0:
+            raise ConfigError(f"{prefix}_tile_extent={extent} must be positive")
         if not n.obs_norm:
-            raise ConfigError("f_tiles needs obs_norm=true: the tiles' extent is in standard deviations of the data")
-        if n.f_fourier_features:
-            raise ConfigError("f_tiles and f_fourier_features are two alternative input maps of F; set one")
+            raise ConfigError(f"{prefix}_tiles needs obs_norm=true: the tiles' extent is in standard deviations of the data")
+        if getattr(n, f"{prefix}_fourier_features"):
+            raise ConfigError(f"{prefix}_tiles and {prefix}_fourier_features are two alternative input maps of "
+                              f"{network}; set one")
     if a.measure_state == "segment":
         if a.transition_steps == 1:
             raise ConfigError("measure_state=segment needs transition_steps > 1 (a one-step transition has one state)")

@@ -28,7 +28,7 @@ from fbperl.nets.mlp import project_to_sphere
 from fbperl.rundir import MODEL_JSON, MODEL_WEIGHTS, read_model_class
 
 
-MAX_TILE_FEATURES = 65_536  # f_tilings x f_tiles^(goal dimensions): the width of F's tile one-hot
+MAX_TILE_FEATURES = 65_536  # tilings x cells^(goal dimensions): the width of a tile one-hot (f_tiles, b_tiles)
 
 
 @dataclass
@@ -45,6 +45,7 @@ class ModelSpec:
     softmax_temperature: float = 0.1
     b_input_indices: list[int] | None = None  # B sees obs[..., indices] (arch.b_input=goal); None: all of obs
     f_tile_indices: list[int] | None = None  # F and the actor read a tile coding of obs[..., indices] (arch.f_tiles)
+    b_tile_indices: list[int] | None = None  # B reads a tile coding of its own input's [..., indices] (arch.b_tiles)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -56,17 +57,15 @@ class ModelSpec:
         a, n = cfg.agent, cfg.arch
         b_indices = (None if n.b_input == "observation"
                      else goal_space_indices(domain, obs_dim, "b_input=goal", "use b_input=observation"))
-        tile_indices = goal_space_indices(domain, obs_dim, "f_tiles", "set f_tiles=0") if n.f_tiles else None
-        tile_features = n.f_tilings * n.f_tiles ** len(tile_indices) if tile_indices else 0
-        if tile_features > MAX_TILE_FEATURES:
-            raise ConfigError(f"f_tiles={n.f_tiles} with f_tilings={n.f_tilings} on a {len(tile_indices)}-dimensional "
-                              f"goal space gives {tile_features} one-hot features (at most {MAX_TILE_FEATURES}); "
-                              "use fewer cells")
+        tile_indices = tiled_indices(domain, obs_dim, "f", n.f_tiles, n.f_tilings)
+        b_tile_indices = tiled_indices(domain, obs_dim, "b", n.b_tiles, n.b_tilings)
+        if b_tile_indices is not None and b_indices is not None:
+            b_tile_indices = [b_indices.index(i) for i in b_tile_indices]  # B's input is the goal space itself
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
                    softmax_temperature=a.softmax_temperature,
                    b_input_indices=b_indices,
-                   f_tile_indices=tile_indices)
+                   f_tile_indices=tile_indices, b_tile_indices=b_tile_indices)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ModelSpec":
@@ -75,9 +74,22 @@ class ModelSpec:
         return cls(**data)
 
 
+def tiled_indices(domain: str | None, obs_dim: int, prefix: str, cells: int, tilings: int) -> list[int] | None:
+    """The observation indices the ``{prefix}_tiles`` option codes (the goal space), None when it is off."""
+    if not cells:
+        return None
+    indices = goal_space_indices(domain, obs_dim, f"{prefix}_tiles", f"set {prefix}_tiles=0")
+    features = tilings * cells ** len(indices)
+    if features > MAX_TILE_FEATURES:
+        raise ConfigError(f"{prefix}_tiles={cells} with {prefix}_tilings={tilings} on a {len(indices)}-dimensional "
+                          f"goal space gives {features} one-hot features (at most {MAX_TILE_FEATURES}); "
+                          "use fewer cells")
+    return indices
+
+
 def goal_space_indices(domain: str | None, obs_dim: int, option: str, off: str) -> list[int]:
     """The observation indices of ``domain``'s goal space (the maze: position x, y), for the option that
-    reads it (``b_input=goal``, ``f_tiles``); ``off`` says in the error how to do without one."""
+    reads it (``b_input=goal``, ``f_tiles``, ``b_tiles``); ``off`` says in the error how to do without one."""
     from fbperl.envs.domains import domain_spec
 
     if domain is None:
@@ -128,6 +140,7 @@ def build_backward(spec: ModelSpec) -> nn.Module:
         def make(obs_dim):
             return BackwardTransformer(obs_dim, spec.z_dim, a.b_hidden_dim, a.b_layers, a.b_heads, a.b_dropout)
     make = with_fourier(make, a.b_fourier_features, a.b_fourier_scale)
+    make = with_tiles(make, spec.b_tile_indices, a.b_tiles, a.b_tilings, a.b_tile_extent)
     return with_input(make, spec.obs_dim, spec.b_input_indices, a.obs_norm)
 
 

@@ -190,6 +190,48 @@ def test_tiles_feed_f_and_the_actor_the_normalised_position_and_round_trip(tmp_p
     assert loaded.spec.f_tile_indices == [0, 1] and loaded.spec.arch.f_tiles == 6
 
 
+@pytest.mark.parametrize("b_arch", ["mlp", "transformer"])
+def test_tiles_feed_b_its_normalised_position_sparsely_and_round_trip(tmp_path, b_arch):
+    """``b_tiles``: B reads [its standardised (x, y), the tile one-hot of it]; the sparse first layer equals
+    the same network on the dense features in values and gradients; goal z still ignores velocity."""
+    agent = normalised_goal_agent(b_tiles=6, b_tilings=3, b_tile_extent=1.5, b_arch=b_arch)
+    model = agent.model.eval()
+    assert model.spec.b_tile_indices == [0, 1]  # indices of B's own (goal-space) input
+    b = model.backward_map
+    assert isinstance(b, WithInput) and isinstance(b.net, TileCoded) and b.net.features.in_dim == 2
+    assert isinstance(agent.target_backward.net, TileCoded)
+    assert not isinstance(model.forward_map.net, Featurised)  # F is unchanged (f_tiles is its own key)
+    obs = torch.tensor([[0.2, 0.1, 0.05, 0.0], [-0.1, -0.2, 0.0, 0.03], [0.5, -0.3, 0.0, 0.0]])
+    standardised = (obs[:, :2] - torch.tensor(MAZE_MEAN[:2])) / torch.tensor(MAZE_STD[:2])
+    cell = ((standardised + 1.5) / 0.5).floor().clamp(0, 5).long()  # width 0.5 std, edge cells beyond 1.5
+    assert torch.equal(b.net.features.cell_index(standardised)[:, 0], cell[:, 0] + 6 * cell[:, 1])
+    inner = b.net.net
+    wrt = list(inner.parameters())
+    sparse_out = b(obs)
+    sparse = torch.autograd.grad(sparse_out.square().sum(), wrt)
+    dense_features = b.net.features(standardised)
+    assert dense_features.shape == (3, 2 + 3 * 36)
+    dense_out = inner(dense_features)
+    dense = torch.autograd.grad(dense_out.square().sum(), wrt)
+    torch.testing.assert_close(sparse_out, dense_out, rtol=1e-5, atol=1e-5)
+    for sparse_grad, dense_grad in zip(sparse, dense):
+        torch.testing.assert_close(sparse_grad, dense_grad, rtol=1e-4, atol=1e-4)
+    moved = obs.clone()
+    moved[:, 2:] = 0.7  # another velocity: the same goal z
+    assert torch.equal(model.infer_z_from_goal(obs), model.infer_z_from_goal(moved))
+    model.save(tmp_path / "model")
+    loaded = FBModel.load(tmp_path / "model")
+    assert loaded.spec.b_tile_indices == [0, 1] and loaded.spec.arch.b_tiles == 6
+    assert torch.equal(loaded.backward(obs), model.backward(obs))
+
+
+def test_b_tiles_on_the_full_observation_code_its_position_dimensions():
+    _, spec = maze_spec(obs_norm=True, b_tiles=4)  # b_input=observation: B reads all 4 dimensions
+    assert spec.b_input_indices is None and spec.b_tile_indices == [0, 1]
+    b = FBModel(spec).backward_map
+    assert b.net.features.in_dim == 4 and b.net.features.out_dim == 4 + 4 * 16
+
+
 def test_psm_codebook_head_reads_the_same_tiles():
     cfg = config_for("psm", "demo")
     cfg.arch.obs_norm, cfg.arch.b_input, cfg.arch.f_tiles = True, "goal", 4
@@ -256,7 +298,12 @@ def test_tile_coded_networks_equal_their_dense_twins_in_values_and_gradients(age
     (["f_tiles=8"], "f_tiles needs obs_norm=true"),
     (["f_tiles=8", "obs_norm=true", "f_tilings=0"], "f_tilings=0 must be positive"),
     (["f_tiles=8", "obs_norm=true", "f_tile_extent=0"], "f_tile_extent=0.0 must be positive"),
-    (["f_tiles=8", "obs_norm=true", "f_fourier_features=8"], "two alternative input maps"),
+    (["f_tiles=8", "obs_norm=true", "f_fourier_features=8"], "two alternative input maps of F"),
+    (["b_tiles=-1"], "b_tiles=-1 must be 0 \\(off\\) or positive"),
+    (["b_tiles=8"], "b_tiles needs obs_norm=true"),
+    (["b_tiles=8", "obs_norm=true", "b_tilings=0"], "b_tilings=0 must be positive"),
+    (["b_tiles=8", "obs_norm=true", "b_tile_extent=0"], "b_tile_extent=0.0 must be positive"),
+    (["b_tiles=8", "obs_norm=true", "b_fourier_features=8"], "two alternative input maps of B"),
 ])
 def test_tile_keys_are_checked(overrides, message):
     with pytest.raises(ConfigError, match=message):
@@ -272,6 +319,12 @@ def test_tiles_need_a_domain_with_a_goal_space():
         ModelSpec.from_config(cfg, 4, 2, False)
     cfg.arch.f_tiles, cfg.arch.f_tilings = 200, 2  # 2 x 200^2 = 80 000 one-hot features on the maze's (x, y)
     with pytest.raises(ConfigError, match="gives 80000 one-hot features \\(at most 65536\\); use fewer cells"):
+        ModelSpec.from_config(cfg, 4, 2, False, domain="point_mass_maze")
+    cfg.arch.f_tiles, cfg.arch.b_tiles = 0, 8
+    with pytest.raises(ConfigError, match="b_tiles: domain 'walker' defines no goal space; set b_tiles=0"):
+        ModelSpec.from_config(cfg, 24, 6, False, domain="walker")
+    cfg.arch.b_tiles, cfg.arch.b_tilings = 200, 2
+    with pytest.raises(ConfigError, match="b_tiles=200 with b_tilings=2 .* gives 80000 one-hot features"):
         ModelSpec.from_config(cfg, 4, 2, False, domain="point_mass_maze")
 
 
@@ -352,7 +405,7 @@ def test_dataset_statistics_match_numpy(tmp_path):
 
 
 @pytest.mark.parametrize("key, value", [("obs_norm", True), ("b_fourier_features", 8), ("f_fourier_features", 8),
-                                        ("f_tiles", 8)])
+                                        ("f_tiles", 8), ("b_tiles", 8)])
 def test_hilp_refuses_the_fb_input_options(key, value):
     cfg = config_for("hilp", "demo")
     setattr(cfg.arch, key, value)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from fbperl.nets.inputs import join
+from fbperl.nets.inputs import JoinedLinear, join
 from fbperl.nets.mlp import Preprocessor, project_to_sphere
 
 
@@ -103,7 +103,7 @@ class BackwardTransformer(nn.Module):
 
     def __init__(self, obs_dim: int, z_dim: int, width: int, layers: int, n_heads: int, dropout: float):
         super().__init__()
-        self.embed = nn.Sequential(nn.Linear(obs_dim, width), nn.LayerNorm(width), nn.Tanh())
+        self.embed = nn.Sequential(JoinedLinear(obs_dim, width), nn.LayerNorm(width), nn.Tanh())  # reads b_tiles
         self.position = nn.Parameter(torch.zeros(1, width))
         self.drop = nn.Dropout(dropout)
         self.blocks = nn.ModuleList(TransformerBlock(width, n_heads, dropout) for _ in range(layers))
