@@ -9,9 +9,10 @@ got. Second, for the outer-corner goals: Q(s, pi(s, z), z) and Q(s, 0, z) with z
 and 2 and 4 cm towards the corner, with the actor's action there -- a flat Q around the goal and an actor
 pushing into the corner is how an agent that reached the right room still misses by 4 cm. With
 ``--dataset``: the distance of the 20 dataset states with the highest effective reward B(g)^T C^-1 B(s)
-(C the dataset covariance of B) from each goal, i.e. whether the goal's z itself points at the goal.
+(C the dataset covariance of B) from each goal, i.e. whether the goal's z itself points at the goal, and the
+width of that reward around each goal (its share of the goal's value 1, 2 and 4 cm away).
 
-The learning issue's notes (docs/results/maze_recipe.md, round 23) quote this script's output.
+The learning issue's notes (docs/results/maze_recipe.md, rounds 23-24) quote this script's output.
 """
 
 from __future__ import annotations
@@ -78,6 +79,30 @@ def effective_reward_peaks(model, dataset_dir: str, n_states: int = 20_000) -> N
         top = np.argsort(reward)[-20:]
         print(f"{name:26s} its 20 highest-reward dataset states lie "
               f"{100 * np.median(np.linalg.norm(positions[top] - np.asarray(xy), axis=1)):.1f} cm from it (median)")
+    print()
+    kernel_widths(model, backward)
+
+
+RING_RADII = (0.01, 0.02, 0.04)  # m: inside, at about and outside the 1.5 cm success radius
+
+
+@torch.no_grad()
+def kernel_widths(model, dataset_backward: torch.Tensor, directions: int = 16) -> None:
+    """The goal kernel's width: the effective reward B(s)^T C^-1 B(g) (C from the dataset sample) of the mass at
+    rest on rings of 1, 2 and 4 cm around each goal (mean over ``directions`` directions), as a share of its
+    value at the goal. A kernel much wider than the 1.5 cm success radius leaves Q little to tell apart there."""
+    cov = dataset_backward.T @ dataset_backward / dataset_backward.shape[0]
+    angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles)], 1)
+    for name, xy in GOALS.items():
+        weights = torch.linalg.solve(cov, model.infer_z_from_goal(state(xy)[0]))  # C^-1 z
+        at_goal = (model.backward(state(xy)) @ weights).item()
+        shares = []
+        for radius in RING_RADII:
+            points = torch.cat([state(np.asarray(xy) + radius * offset) for offset in ring])
+            shares.append((model.backward(points) @ weights).mean().item() / at_goal)
+        print(f"{name:26s} its reward keeps " + " / ".join(f"{100 * share:.0f}" for share in shares)
+              + " % of the goal's at " + " / ".join(f"{100 * r:.0f}" for r in RING_RADII) + " cm")
 
 
 def main() -> None:

@@ -1,5 +1,5 @@
 """docs/results/goal_endings.py, the learning notes' goal-episode diagnostic, runs on a saved model and prints
-one line per episode, the success summary, Q around each outer-corner goal and each goal's reward peak."""
+one line per episode, the success summary, Q around each outer-corner goal, each goal's reward peak and its kernel's width."""
 
 from __future__ import annotations
 
@@ -32,3 +32,4 @@ def test_goal_endings_reports_every_goal(tmp_path, maze_dataset):
     assert int(summary.group(1)) == round(100 * sum(d < 1.5 for d in distances) / 12)
     assert len(re.findall(r"cm towards the corner: Q\(s, pi\) +-?[\d.]+, Q\(s, 0\) +-?[\d.]+", out)) == 4 * 3
     assert len(re.findall(r"its 20 highest-reward dataset states lie [\d.]+ cm from it", out)) == 12
+    assert len(re.findall(r"its reward keeps -?\d+ / -?\d+ / -?\d+ % of the goal's at 1 / 2 / 4 cm", out)) == 12
