@@ -8,6 +8,8 @@
 # position (a cell is 4.2 cm at n = 16, 2.8 cm at n = 24), as F already does (f_tiles=12). Everything else is
 # the demo's recipe (maze-cpu-tiles with fb, 16k updates, the network average from 8k) on the demo's three
 # datasets (collection seeds 0, 1, 2), model seed 0.
+# Variant z256 (data seed 0 only) asks whether the kernel's width is set by the rank of B: z_dim 256 instead of
+# the maze's 100, the widths held at the z_dim-100 ones (they would otherwise grow with z_dim), no B tiles.
 name: maze_b_tiles
 description: maze recipe round 24 - fb with B on a tile coding of the position (b_tiles 16, 24) on maze-cpu-tiles, 16k updates, 3 datasets
 agents: [fb]
@@ -48,6 +50,9 @@ overrides:
 variants:
   bt16: {b_tiles: 16}
   bt24: {b_tiles: 24}
+  z256: {z_dim: 256, preprocessor_feature_dim: 112, f_hidden_dim: 128, b_hidden_dim: 112, actor_hidden_dim: 128}
+exclude:
+  - {variant: [z256], dataset: [d1, d2]}
 resources:
   cpus_per_run: 1
   max_retries: 1
