@@ -462,7 +462,8 @@ def validate(cfg: Config) -> None:
         if not extent > 0:
             raise ConfigError(f"{prefix}_tile_extent={extent} must be positive")
         if not n.obs_norm:
-            raise ConfigError(f"{prefix}_tiles needs obs_norm=true: the tiles' extent is in standard deviations of the data")
+            raise ConfigError(f"{prefix}_tiles needs obs_norm=true: the tiles' extent is in standard deviations "
+                              "of the data")
         if getattr(n, f"{prefix}_fourier_features"):
             raise ConfigError(f"{prefix}_tiles and {prefix}_fourier_features are two alternative input maps of "
                               f"{network}; set one")
