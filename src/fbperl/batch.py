@@ -15,6 +15,8 @@ class Batch:
     ``discount`` is 1 for ordinary steps and 0 for true terminals (truncation is not a terminal).
     ``measure_obs``, when present, is the state B reads in the measure loss instead of ``next_obs``
     (a uniformly drawn state of a K-step transition's segment: ``measure_state=segment``).
+    ``future_obs``, when present, is a later state s_{t+k} of the transition's own episode, k >= 1 drawn
+    geometrically and cut at the episode's last state (HILP's trajectory goals: ``hilp_trajectory_goal=future``).
     """
 
     obs: torch.Tensor
@@ -23,6 +25,7 @@ class Batch:
     discount: torch.Tensor | None = None
     reward: torch.Tensor | None = None
     measure_obs: torch.Tensor | None = None
+    future_obs: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(**{f.name: None if (v := getattr(self, f.name)) is None else v.to(device, non_blocking=True) for f in fields(self)})

@@ -88,6 +88,8 @@ class AgentConfig:
     hilp_phi_lr_coef: float = 5.0  # phi's learning rate = coef x lr
     hilp_phi_polyak: float = 0.005  # phi targets' Polyak rate
     hilp_random_goal: float = 0.375  # P(goal = a random batch state) instead of the trajectory's future
+    hilp_trajectory_goal: Literal["future", "next"] = "future"  # trajectory goal: s_{t+k}, k geometric; or s'
+    hilp_goal_discount: float = 0.99  # continuation of that geometric k (HILP's future=0.99)
     # PSM (proto successor measures; fbperl.agents.psm cites the released code for each)
     psm_code_bits: int = 16  # bits of the proto-policy codes: 2^bits fixed pseudo-random policies
     psm_basis_steps: int = 0  # 0: every stage every update; N: the basis alone for N updates, then phi frozen
@@ -475,6 +477,11 @@ def validate(cfg: Config) -> None:
                               "from B(s') through O, a value network or its own maths: use measure_state=next")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
+    if not 0.0 <= a.hilp_goal_discount < 1.0:
+        raise ConfigError(f"hilp_goal_discount={a.hilp_goal_discount} must be in [0, 1)")
+    if a.algorithm == "hilp" and a.hilp_trajectory_goal == "future" and a.transition_steps != 1:
+        raise ConfigError("hilp_trajectory_goal=future draws goals along one-step transitions: "
+                          "set transition_steps=1 or hilp_trajectory_goal=next")
     if not 0.0 < a.polyak <= 1.0:
         raise ConfigError(f"polyak={a.polyak} must be in (0, 1]")
     if not 0.0 <= a.mix_ratio <= 1.0:

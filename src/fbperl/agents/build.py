@@ -27,11 +27,11 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
         from fbperl.agents.hilp import HILPAgent
 
         n = cfg.arch
-        if (n.obs_norm or n.b_input != "observation" or n.b_fourier_features or n.f_fourier_features or n.f_tiles
-                or n.b_tiles):
-            raise ConfigError("obs_norm, b_input=goal, b_fourier_features, f_fourier_features, f_tiles and b_tiles "
-                              "are options of the FB-family agents, not of hilp")
-        return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device)
+        if n.b_fourier_features or n.f_fourier_features or n.b_tiles:
+            raise ConfigError("b_fourier_features, f_fourier_features and b_tiles are options of the FB-family "
+                              "agents, not of hilp (it takes obs_norm, b_input=goal for phi and f_tiles)")
+        return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device, domain=domain,
+                         obs_stats=obs_stats)
     if algorithm == "psm":
         from fbperl.agents.psm import PSMAgent as agent_class
     else:

@@ -55,6 +55,7 @@ from fbperl.errors import FbperlError
 from fbperl.model import (FBModel, ModelSpec, as_tensor, build_actor, build_forward, every_action, mix_z,
                           sample_gaussian_z)
 from fbperl.nets.init import init_weights
+from fbperl.nets.inputs import set_input_statistics, with_input
 from fbperl.nets.mlp import mlp, project_to_sphere
 
 GOAL_REACHED_EPS = 1e-6  # ||s - g|| below this is "goal reached" (reward 0, no bootstrap)
@@ -86,7 +87,12 @@ def successor_feature_loss(forward: torch.Tensor, target: torch.Tensor) -> torch
 
 
 def build_phi(spec: ModelSpec) -> nn.Module:
-    return mlp(spec.obs_dim, spec.arch.hilp_phi_hidden_dim, spec.z_dim, spec.arch.hilp_phi_layers)
+    """phi(s): an MLP on the observation (standardised with ``obs_norm``; only the goal space with ``b_input=goal``)."""
+    a = spec.arch
+
+    def make(in_dim):
+        return mlp(in_dim, a.hilp_phi_hidden_dim, spec.z_dim, a.hilp_phi_layers)
+    return with_input(make, spec.obs_dim, spec.b_input_indices, a.obs_norm)
 
 
 class HILPModel(FBModel):
@@ -153,17 +159,22 @@ class HILPAgent(NamedStateMixin):
     """phi (two value heads + targets), latent critic (+ target), actor, optimisers and the update."""
 
     def __init__(self, cfg: Config, obs_dim: int, action_dim: int, discrete: bool = False,
-                 device: str | torch.device = "cpu"):
+                 device: str | torch.device = "cpu", domain: str | None = None, obs_stats: tuple | None = None):
+        """``domain`` resolves ``b_input=goal`` (phi on the goal space) and ``f_tiles``; ``obs_stats`` = (mean,
+        std) of the training observations for ``obs_norm``."""
         self.cfg = cfg
         self.device = torch.device(device)
         a = cfg.agent
         torch.manual_seed(cfg.train.seed)
-        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete)
+        spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete, domain=domain)
         self.model = HILPModel(spec)
         self.phi2 = build_phi(spec)  # second value head: V = mean of the two, target = their min
         if a.weight_init:
             init_weights(self.model)
             init_weights(self.phi2)
+        if obs_stats is not None and cfg.arch.obs_norm:
+            self.model.set_observation_statistics(*obs_stats)
+            set_input_statistics(self.phi2, *obs_stats)
         self.model.to(self.device)
         self.phi2.to(self.device)
         self.target_phi1, self.target_phi2 = frozen_copy(self.model.phi), frozen_copy(self.phi2)

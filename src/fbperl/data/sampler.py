@@ -29,7 +29,8 @@ class TransitionSampler:
 
     def __init__(self, dataset: Dataset, batch_size: int = 512, seed: int = 0,
                  device: str | torch.device = "cpu", on_device: bool = False, task: str | None = None,
-                 discrete: bool = False, steps: int = 1, segment_states: bool = False):
+                 discrete: bool = False, steps: int = 1, segment_states: bool = False,
+                 future_discount: float | None = None):
         """``discrete``: the stored actions are one-hot (or score) vectors of a discrete domain; batches then
         hold their argmax as int64 (b,) indices, which is what discrete agents take.
 
@@ -40,6 +41,10 @@ class TransitionSampler:
         ``segment_states`` (K > 1 only): each batch also holds ``measure_obs``, the state s_{t+k} after a
         uniformly drawn k in 1..K of the transition's segment, for a successor measure that counts every
         step of the segment rather than only its last state (``measure_state=segment``).
+
+        ``future_discount`` = g (one-step transitions only): each batch also holds ``future_obs``, the state
+        s_{t+k} of row t's own episode with k >= 1 drawn from the geometric distribution P(k) = (1 - g) g^(k-1),
+        cut at the episode's last state (HILP's trajectory goals).
         """
         self.dataset, self.batch_size = dataset, int(batch_size)
         self.steps = int(steps)
@@ -47,6 +52,15 @@ class TransitionSampler:
             raise ConfigError("measure_state=segment needs transition_steps > 1 (a one-step transition has one state)")
         self.segment_states = bool(segment_states)
         self.starts = held_action_starts(dataset, self.steps) if self.steps > 1 else None
+        self.future_discount = None if future_discount is None else float(future_discount)
+        self.episode_last = None
+        if self.future_discount is not None:
+            if self.steps != 1:
+                raise ConfigError("future goals (hilp_trajectory_goal=future) need one-step transitions "
+                                  "(transition_steps=1)")
+            if not 0.0 <= self.future_discount < 1.0:
+                raise ConfigError(f"the future-goal discount must be in [0, 1), got {self.future_discount}")
+            self.episode_last = episode_last_rows(dataset)
         if self.steps > 1 and task is not None:
             raise ConfigError("transition_steps > 1 cannot be used with a reward column (it has no K-step reward)")
         self.discrete = bool(discrete)
@@ -96,7 +110,17 @@ class TransitionSampler:
         (and ``measure_obs`` with ``segment_states``)."""
         rows = self.sample_indices()
         offsets = self.sample_segment_offsets(len(rows)) if self.segment_states else None
-        return self.batch_at(rows, offsets)
+        batch = self.batch_at(rows, offsets)
+        if self.future_discount is not None:
+            batch.future_obs = self._gather(self.future_rows(rows), fields=("next_obs",))["next_obs"]
+        return batch
+
+    def future_rows(self, rows: np.ndarray) -> np.ndarray:
+        """For each row t, the row t + k - 1 whose next observation is s_{t+k}: k >= 1 geometric with
+        continuation ``future_discount``, capped at the last row of t's episode."""
+        rows = np.asarray(rows, dtype=np.int64)
+        k = self.rng.geometric(1.0 - self.future_discount, size=len(rows))  # k >= 1
+        return np.minimum(rows + k - 1, self.episode_last[rows])
 
     def batch_at(self, rows: np.ndarray, segment_offsets: np.ndarray | None = None) -> Batch:
         """The transitions at ``rows``, in that order (K-step ones from those rows when ``steps`` = K > 1);
@@ -158,6 +182,22 @@ def advise_random_access(array) -> bool:
         return False
     mapping.madvise(advice)
     return True
+
+
+def episode_last_rows(dataset: Dataset, chunk: int = 1 << 20) -> np.ndarray:
+    """For every row, the index of the last row of its episode (episodes are contiguous runs of one id;
+    a terminal, discount 0, also ends the stretch a future state may be drawn from)."""
+    n = len(dataset)
+    episode, discount = dataset.array("episode"), dataset.array("discount")
+    ends = []  # rows after which a new stretch starts
+    for lo in range(0, n, chunk):
+        hi = min(lo + chunk + 1, n)
+        ep = np.asarray(episode[lo:hi]).reshape(-1)
+        disc = np.asarray(discount[lo:hi]).reshape(-1)
+        boundary = (ep[1:] != ep[:-1]) | (disc[:-1] == 0)
+        ends.append(lo + np.flatnonzero(boundary[:min(chunk, n - lo)]))
+    last = np.concatenate(ends + [np.array([n - 1], dtype=np.int64)]).astype(np.int64)
+    return last[np.searchsorted(last, np.arange(n, dtype=np.int64), side="left")]
 
 
 def held_action_starts(dataset: Dataset, steps: int, chunk: int = 1 << 20) -> np.ndarray:

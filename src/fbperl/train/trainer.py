@@ -41,6 +41,14 @@ class TrainResult:
     blowup_warnings: int = 0
 
 
+def future_goal_discount(cfg: Config) -> float | None:
+    """The geometric continuation of the future-state goals the agent's update reads, None if it reads none."""
+    a = cfg.agent
+    if a.algorithm == "hilp" and a.hilp_trajectory_goal == "future":
+        return a.hilp_goal_discount
+    return None
+
+
 class Trainer:
     """Owns one run: agent, sampler, logs, evaluation schedule and checkpoints."""
 
@@ -56,7 +64,8 @@ class Trainer:
         self.sampler = TransitionSampler(self.dataset, batch_size=cfg.agent.batch_size, seed=t.seed,
                                          device=self.device, on_device=t.data_on_device and self.device.type == "cuda",
                                          discrete=discrete, steps=cfg.agent.transition_steps,
-                                         segment_states=cfg.agent.measure_state == "segment")
+                                         segment_states=cfg.agent.measure_state == "segment",
+                                         future_discount=future_goal_discount(cfg))
         obs_stats = self.dataset.observation_statistics() if cfg.arch.obs_norm else None
         self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, discrete=discrete, device=self.device,
                                 domain=self.domain, obs_stats=obs_stats)

@@ -1,0 +1,42 @@
+# Maze recipe, round 25: HILP on the demo's data (docs/results/maze_recipe.md).
+#   fbperl sweep sweeps/maze_hilp.yaml --local --max-concurrent 2 --out runs/maze_hilp
+#   fbperl report runs/maze_hilp runs/maze_recipe_agents --out runs/maze_hilp/report
+# Rounds 19-24 found that what limits FB's goal rate from random starts (9-17 %) is getting from one room to
+# another. HILP (Park et al. 2024) learns phi with V(s, g) = -||phi(s) - phi(g)|| as a temporal distance and acts
+# greedily along phi(g) - phi(s), recomputed at every state: a latent policy only has to follow a direction the
+# distance already encodes, so it does not need a long-horizon value of the goal itself. Here HILP reads its
+# trajectory goals from the future of each transition's own episode (hilp_trajectory_goal=future, geometric
+# 0.99, as HILP's code), on one-step transitions of the demo's held-action datasets (collection seeds 0, 1, 2).
+name: maze_hilp
+description: maze recipe round 25 - HILP (future trajectory goals, phi on the position or the full state) on the demo's data, 16k updates
+agents: [hilp]
+domains: [point_mass_maze]
+datasets:
+  d0:
+    path: "{sweep_dir}/data/{domain}-random-hold25-anywhere-100k-seed0"
+    collect: {algo: random, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 25}}
+  d1:
+    path: "{sweep_dir}/data/{domain}-random-hold25-anywhere-100k-seed1"
+    collect: {algo: random, transitions: 100000, seed: 1, start: anywhere, episode_length: 1000, options: {hold: 25}}
+  d2:
+    path: "{sweep_dir}/data/{domain}-random-hold25-anywhere-100k-seed2"
+    collect: {algo: random, transitions: 100000, seed: 2, start: anywhere, episode_length: 1000, options: {hold: 25}}
+sizes: [full]
+seeds: [0]
+overrides:
+  net: demo
+  steps: 16000
+  batch_size: 256
+  obs_norm: true
+  log_every: 1000
+  checkpoint_every: 4000
+  eval_every: 8000
+  eval_episodes: 6
+  z_inference_states: 10000
+  device: cpu
+variants:
+  pos: {b_input: goal}                            # phi on the position (x, y): the goal space
+  full: {b_input: observation}                    # phi on the whole state
+  pos_lr: {b_input: goal, lr: 3.0e-4, lr_actor: 3.0e-4}  # 3x the reference rates (phi 1.5e-3)
+exclude:
+  - {variant: [full, pos_lr], dataset: [d1, d2]}
