@@ -38,5 +38,6 @@ variants:
   pos: {b_input: goal}                            # phi on the position (x, y): the goal space
   full: {b_input: observation}                    # phi on the whole state
   pos_lr: {b_input: goal, lr: 3.0e-4, lr_actor: 3.0e-4}  # 3x the reference rates (phi 1.5e-3)
+  full_lr: {b_input: observation, lr: 3.0e-4, lr_actor: 3.0e-4}
 exclude:
-  - {variant: [full, pos_lr], dataset: [d1, d2]}
+  - {variant: [pos, pos_lr, full_lr], dataset: [d1, d2]}

@@ -90,6 +90,9 @@ class AgentConfig:
     hilp_random_goal: float = 0.375  # P(goal = a random batch state) instead of the trajectory's future
     hilp_trajectory_goal: Literal["future", "next"] = "future"  # trajectory goal: s_{t+k}, k geometric; or s'
     hilp_goal_discount: float = 0.99  # continuation of that geometric k (HILP's future=0.99)
+    # reward tasks: "regression" (HILP's least squares on phi(s') - phi(s)) or "goal" (the reward-weighted mean
+    # of phi(s') is a latent goal, z = phi_goal - phi(s) at every state: for rewards that are a bump around a place)
+    hilp_reward_inference: Literal["regression", "goal"] = "regression"
     # PSM (proto successor measures; fbperl.agents.psm cites the released code for each)
     psm_code_bits: int = 16  # bits of the proto-policy codes: 2^bits fixed pseudo-random policies
     psm_basis_steps: int = 0  # 0: every stage every update; N: the basis alone for N updates, then phi frozen

@@ -130,17 +130,26 @@ def rollout_jobs(model, domain: str, jobs: list[RolloutJob], *, workers: int = 0
                 goal_rows.append(None)
                 z_parts.append(job.z.to(device).expand(job.episodes, -1))
         bounds = np.cumsum([0] + [job.episodes for job in jobs])
-        fixed_z = None if any(part is None for part in z_parts) else torch.cat(z_parts)
+        reward_dependent = getattr(model, "reward_z_depends_on_state", False)
+        per_state = any(part is None for part in z_parts) or (reward_dependent and any(g is None for g in goal_rows))
+        fixed_z = None if per_state else torch.cat(z_parts)
         returns = [np.zeros(job.episodes) for job in jobs]
         trajectories = [[o.copy()] for o in obs] if record else None
         step_rewards = [[] for _ in jobs]
         for _ in range(horizon):
             obs_t = torch.as_tensor(np.concatenate(obs), device=device)
             z_step = fixed_z
-            if z_step is None:  # HILP-style goal z = f(goal, current state): recomputed every step
-                z_step = torch.cat([part if part is not None else
-                                    model.infer_z_from_goal(goal_rows[k], obs=obs_t[bounds[k]:bounds[k + 1]])
-                                    for k, part in enumerate(z_parts)])
+            if z_step is None:  # HILP-style z = f(goal or task code, current state): recomputed every step
+                parts = []
+                for k, part in enumerate(z_parts):
+                    here = obs_t[bounds[k]:bounds[k + 1]]
+                    if part is None:
+                        parts.append(model.infer_z_from_goal(goal_rows[k], obs=here))
+                    elif goal_rows[k] is None and reward_dependent:
+                        parts.append(model.z_at(part, here))
+                    else:
+                        parts.append(part)
+                z_step = torch.cat(parts)
             actions = model.act(obs_t, z_step).cpu().numpy()
             finished = True
             for k, (job, vec) in enumerate(zip(jobs, envs)):

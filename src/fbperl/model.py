@@ -43,6 +43,7 @@ class ModelSpec:
     arch: NetworkConfig
     discrete_policy: str = "argmax"
     softmax_temperature: float = 0.1
+    reward_inference: str = "regression"  # HILP only: how reward labels become a task (agent key hilp_reward_inference)
     b_input_indices: list[int] | None = None  # B sees obs[..., indices] (arch.b_input=goal); None: all of obs
     f_tile_indices: list[int] | None = None  # F and the actor read a tile coding of obs[..., indices] (arch.f_tiles)
     b_tile_indices: list[int] | None = None  # B reads a tile coding of its own input's [..., indices] (arch.b_tiles)
@@ -63,7 +64,7 @@ class ModelSpec:
             b_tile_indices = [b_indices.index(i) for i in b_tile_indices]  # B's input is the goal space itself
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
-                   softmax_temperature=a.softmax_temperature,
+                   softmax_temperature=a.softmax_temperature, reward_inference=a.hilp_reward_inference,
                    b_input_indices=b_indices,
                    f_tile_indices=tile_indices, b_tile_indices=b_tile_indices)
 
@@ -236,6 +237,11 @@ class FBModel(nn.Module):
 
     # -- z inference ------------------------------------------------------------------------
     goal_z_depends_on_state = False  # HILP's goal z = phi(g) - phi(s) does; FB's B(g) does not
+    reward_z_depends_on_state = False  # HILP with hilp_reward_inference=goal: the reward task is a latent goal
+
+    def z_at(self, task_z: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """The z to act with at ``obs`` for the task code ``infer_z_from_rewards`` returned: FB's z itself."""
+        return task_z
 
     @torch.no_grad()
     def infer_z_from_rewards(self, next_obs, rewards, obs=None, chunk: int = 4096) -> torch.Tensor:

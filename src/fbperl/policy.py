@@ -23,14 +23,28 @@ from fbperl.errors import FbperlError
 
 
 class Policy:
-    """``policy(obs) -> action`` for a fixed z; ``policy.z`` is the task's latent (d,)."""
+    """``policy(obs) -> action`` for a fixed z; ``policy.z`` is the task's latent (d,).
 
-    def __init__(self, model, z, action_space=None):
+    Models whose z depends on the current state (HILP: a goal's z is phi(g) - phi(s); with
+    ``hilp_reward_inference=goal`` a reward task's too) get ``goal=`` or ``task_code=`` instead, and the
+    z is recomputed at every call; ``policy.z`` is then the z of the last call (None before the first).
+    """
+
+    def __init__(self, model, z=None, action_space=None, *, goal=None, task_code=None):
         self.model = model.eval()
-        self.z = torch.as_tensor(np.asarray(z.detach().cpu() if isinstance(z, torch.Tensor) else z),
-                                 dtype=torch.float32, device=model.device)
-        if self.z.shape != (model.spec.z_dim,):
-            raise FbperlError(f"z has shape {tuple(self.z.shape)}, the model's z_dim is {model.spec.z_dim}")
+        self.goal = None if goal is None else torch.as_tensor(np.asarray(goal, np.float32), device=model.device)
+        self.task_code = None if task_code is None else torch.as_tensor(np.asarray(
+            task_code.detach().cpu() if isinstance(task_code, torch.Tensor) else task_code), dtype=torch.float32,
+            device=model.device)
+        if (z is None) == (self.goal is None and self.task_code is None):
+            raise FbperlError("Policy needs a fixed z, or a goal / task code for a state-dependent z")
+        if self.goal is not None and self.goal.shape != (model.spec.obs_dim,):
+            raise FbperlError(f"goal has shape {tuple(self.goal.shape)}, the model expects ({model.spec.obs_dim},)")
+        self.z = None if z is None else torch.as_tensor(np.asarray(z.detach().cpu() if isinstance(z, torch.Tensor)
+                                                                   else z), dtype=torch.float32, device=model.device)
+        for latent in (self.z, self.task_code):
+            if latent is not None and latent.shape != (model.spec.z_dim,):
+                raise FbperlError(f"z has shape {tuple(latent.shape)}, the model's z_dim is {model.spec.z_dim}")
         self.discrete = bool(model.spec.discrete)
         self._centre = self._half = None
         self._start = 0
@@ -57,6 +71,10 @@ class Policy:
         obs = np.asarray(obs, dtype=np.float32)
         if obs.shape != (self.model.spec.obs_dim,):
             raise FbperlError(f"observation has shape {obs.shape}, the model expects ({self.model.spec.obs_dim},)")
+        if self.goal is not None:
+            self.z = self.model.infer_z_from_goal(self.goal, obs=torch.as_tensor(obs, device=self.model.device))
+        elif self.task_code is not None:
+            self.z = self.model.z_at(self.task_code, torch.as_tensor(obs, device=self.model.device))
         action = self.model.act(obs, self.z)
         if self.discrete:
             return self._start + int(action)
@@ -69,13 +87,23 @@ class Policy:
 
 def policy_for(model, z=None, *, goal=None, rewards=None, action_space=None) -> Policy:
     """A :class:`Policy` for exactly one of: a latent ``z``; a ``goal`` observation (z = B(goal)); or
-    ``rewards=(next_observations, rewards)``, labelled states from which z_R = Σ r(s) B(s) is inferred."""
+    ``rewards=(next_observations, rewards)``, labelled states from which z_R = Σ r(s) B(s) is inferred
+    (``(observations, next_observations, rewards)`` for HILP, whose reward inference reads both).
+    HILP's goals (and its ``hilp_reward_inference=goal`` rewards) give a policy whose z follows the state."""
     given = [name for name, value in (("z", z), ("goal", goal), ("rewards", rewards)) if value is not None]
     if len(given) != 1:
         raise FbperlError(f"policy_for needs exactly one of z, goal or rewards, got {given or 'none'}")
     if goal is not None:
+        if getattr(model, "goal_z_depends_on_state", False):
+            return Policy(model, action_space=action_space, goal=goal)
         z = model.infer_z_from_goal(np.asarray(goal, np.float32))
     elif rewards is not None:
-        states, values = rewards
-        z = model.infer_z_from_rewards(np.asarray(states, np.float32), np.asarray(values, np.float32))
+        if len(rewards) not in (2, 3):
+            raise FbperlError("rewards must be (next_observations, rewards) or (observations, next_observations, rewards)")
+        obs = np.asarray(rewards[0], np.float32) if len(rewards) == 3 else None
+        states, values = (np.asarray(x, np.float32) for x in rewards[-2:])
+        code = model.infer_z_from_rewards(states, values, obs=obs)
+        if getattr(model, "reward_z_depends_on_state", False):
+            return Policy(model, action_space=action_space, task_code=code)
+        z = code
     return Policy(model, z, action_space)

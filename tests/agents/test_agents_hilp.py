@@ -71,6 +71,69 @@ def test_goal_inference_is_normalised_and_state_dependent():
         model.infer_z_from_goal(goal)
 
 
+def test_trajectory_goals_come_from_the_batch_future_and_random_goals_from_other_rows():
+    agent = _hilp(hilp_random_goal=0.0)
+    obs, future = torch.randn(64, 24), torch.randn(64, 24)
+    batch = Batch(obs, torch.zeros(64, 6), torch.randn(64, 24), torch.ones(64), future_obs=future)
+    torch.testing.assert_close(agent.sample_goals(batch), future)
+    next_only = Batch(obs, torch.zeros(64, 6), batch.next_obs, torch.ones(64))
+    torch.testing.assert_close(agent.sample_goals(next_only), next_only.next_obs)  # no future: s'
+    agent = _hilp(hilp_random_goal=1.0)
+    goals = agent.sample_goals(batch)
+    assert {tuple(g.tolist()) for g in goals} <= {tuple(o.tolist()) for o in obs}
+
+
+def test_the_trainer_draws_future_goals_only_for_hilp_with_future_trajectory_goals():
+    from fbperl.train.trainer import future_goal_discount
+
+    assert future_goal_discount(config_for("hilp", "demo")) == 0.99
+    cfg = config_for("hilp", "demo")
+    set_key(cfg, "hilp_trajectory_goal", "next")
+    assert future_goal_discount(cfg) is None
+    assert future_goal_discount(config_for("fb", "demo")) is None
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"hilp_goal_discount": 1.0}, r"hilp_goal_discount=1.0 must be in \[0, 1\)"),
+    ({"transition_steps": 4}, "hilp_trajectory_goal=future draws goals along one-step transitions"),
+])
+def test_bad_trajectory_goal_settings_are_refused(overrides, message):
+    from fbperl.config import validate
+    from fbperl.errors import ConfigError
+
+    cfg = config_for("hilp", "demo")
+    for key, value in overrides.items():
+        set_key(cfg, key, value)
+    with pytest.raises(ConfigError, match=message):
+        validate(cfg)
+
+
+def test_phi_on_the_normalised_position_survives_save_and_load(tmp_path):
+    """obs_norm and b_input=goal: phi (both heads and their targets) reads the standardised maze position only."""
+    from fbperl.agents import load_model
+
+    mean, std = np.array([0.1, -0.2, 0.0, 0.0]), np.array([0.2, 0.1, 0.01, 0.02])
+    cfg = config_for("hilp", "demo")
+    for key, value in {**TINY, "obs_norm": True, "b_input": "goal", "f_tiles": 6}.items():
+        set_key(cfg, key, value)
+    agent = make_agent(cfg, 4, 2, domain="point_mass_maze", obs_stats=(mean, std))
+    obs = torch.randn(8, 4) * torch.tensor(std, dtype=torch.float32) + torch.tensor(mean, dtype=torch.float32)
+    moved = obs.clone()
+    moved[:, 2:] += 0.05  # other velocities, same positions
+    torch.testing.assert_close(agent.model.features(obs), agent.model.features(moved))
+    for net in (agent.model.phi, agent.phi2, agent.target_phi1, agent.target_phi2):
+        inner = net.input_map
+        np.testing.assert_allclose(inner.mean.numpy(), mean[:2], rtol=1e-6)
+    # phi(x) is the MLP of (x - mean) / std
+    x = (obs[:, :2] - torch.tensor(mean[:2], dtype=torch.float32)) / torch.tensor(std[:2], dtype=torch.float32)
+    agent.model.phi.eval()
+    torch.testing.assert_close(agent.model.phi.net(x), agent.model.features(obs))
+    agent.model.save(tmp_path / "model")
+    loaded = load_model(tmp_path / "model")
+    torch.testing.assert_close(loaded.features(obs), agent.model.features(obs))
+    torch.testing.assert_close(loaded.act(obs, torch.ones(8, 16)), agent.model.act(obs, torch.ones(8, 16)))
+
+
 def _chain_batch(n_states: int, rng: np.random.Generator, size: int) -> Batch:
     """Deterministic chain: action 0 steps left, action 1 steps right (clipped at the ends)."""
     s = rng.integers(n_states, size=size)
@@ -95,3 +158,66 @@ def test_phi_learns_temporal_distance_on_a_chain():
     print("mean ||phi(s) - phi(g)|| by |s - g|:", np.round(by_steps, 2))
     assert all(b > a for a, b in zip(by_steps, by_steps[1:]))
     assert np.corrcoef(distance[steps > 0], steps[steps > 0])[0, 1] > 0.9
+
+
+def test_goal_reward_inference_is_the_reward_weighted_latent_goal_acted_on_per_state():
+    """hilp_reward_inference=goal: phi_R = sum r+ phi(s') / sum r+, then z(s) = sqrt(d) normalise(phi_R - phi(s))."""
+    agent = _hilp(hilp_reward_inference="goal")
+    model = agent.model
+    assert model.reward_z_depends_on_state and not _hilp().model.reward_z_depends_on_state
+    next_obs, rewards = torch.randn(50, 24), torch.zeros(50)
+    rewards[[3, 7]] = torch.tensor([1.0, 3.0])
+    rewards[9] = -2.0  # negative rewards do not pull the goal
+    code = model.infer_z_from_rewards(next_obs, rewards, obs=torch.randn(50, 24))
+    phi = model.features(next_obs)
+    torch.testing.assert_close(code, (phi[3] + 3 * phi[7]) / 4)
+    state = torch.randn(24)
+    expected = code - model.features(state[None])[0]
+    torch.testing.assert_close(model.z_at(code, state), 4.0 * expected / expected.norm())
+    assert model.z_at(code, torch.randn(5, 24)).shape == (5, 16)
+    assert torch.equal(model.infer_z_from_rewards(next_obs, torch.zeros(50)), torch.zeros(16))
+    # a goal reward at exactly one state gives that state's goal z
+    one_hot = torch.zeros(50)
+    one_hot[11] = 1.0
+    torch.testing.assert_close(model.z_at(model.infer_z_from_rewards(next_obs, one_hot), state),
+                               model.infer_z_from_goal(next_obs[11], obs=state))
+    # the regression inference keeps a fixed z
+    fixed = _hilp().model
+    z = torch.randn(16)
+    assert fixed.z_at(z, state) is z
+
+
+def test_policies_and_rollouts_recompute_a_state_dependent_z(tmp_path):
+    from fbperl.agents import load_model
+    from fbperl.policy import policy_for
+
+    agent = _hilp(obs_dim=4, action_dim=2, hilp_reward_inference="goal")
+    agent.model.save(tmp_path / "model")
+    model = load_model(tmp_path / "model")
+    assert model.spec.reward_inference == "goal" and model.reward_z_depends_on_state
+    next_obs, rewards = np.random.default_rng(0).normal(size=(20, 4)).astype(np.float32), np.ones(20, np.float32)
+    policy = policy_for(model, rewards=(next_obs, next_obs, rewards))
+    s1, s2 = np.zeros(4, np.float32), np.ones(4, np.float32)
+    a1 = policy(s1)
+    z1 = policy.z.clone()
+    policy(s2)
+    assert not torch.allclose(z1, policy.z)
+    code = model.infer_z_from_rewards(next_obs, rewards)
+    np.testing.assert_allclose(a1, model.act(s1, model.z_at(code, torch.from_numpy(s1))), rtol=1e-6)
+    goal_policy = policy_for(model, goal=np.full(4, 0.5, np.float32))
+    np.testing.assert_allclose(goal_policy(s1), model.act(s1, model.infer_z_from_goal(np.full(4, 0.5, np.float32),
+                                                                                       obs=s1)), rtol=1e-6)
+    with pytest.raises(FbperlError, match="rewards must be"):
+        policy_for(model, rewards=(rewards,))
+
+
+def test_a_reward_rollout_acts_with_the_z_of_each_state(monkeypatch):
+    from fbperl.evaluate import rollout
+
+    model = _hilp(obs_dim=4, action_dim=2, hilp_reward_inference="goal").model
+    seen = []
+    real = model.z_at
+    monkeypatch.setattr(model, "z_at", lambda code, obs: seen.append(obs.clone()) or real(code, obs))
+    out = rollout(model, "point_mass_maze", "reach_top_left", 2, seed=0, z=torch.randn(16), max_steps=3, record=True)
+    assert len(seen) == 3  # once per step, for both episodes at once
+    np.testing.assert_allclose(torch.stack(seen).numpy(), out.trajectories[:, :3].transpose(1, 0, 2), rtol=1e-6)

@@ -18,11 +18,17 @@ One update:
 Zero-shot: z_R = sqrt(d) normalise(argmin_z sum_k (r_k - (phi(s'_k) - phi(s_k))^T z)^2) (least squares);
 z_g = sqrt(d) normalise(phi(g) - phi(s)), recomputed at every state (``goal_z_depends_on_state``).
 
-Goal sampling. HILP samples goals from the future of the same trajectory (geometric offset,
-p = 0.625) or uniformly from the dataset (p = 0.375). A :class:`~fbperl.batch.Batch` carries only
-(s, a, s'), so unless it has a ``future_obs`` field we use s' as the trajectory goal (the nearest
-future state: V(s, s') bootstraps from V(s', s') = 0) and the obs of a random batch transition as
-the random goal; temporal distances to far goals are then learnt by bootstrapping through V(s', g).
+Goal sampling. HILP samples goals from the future of the same trajectory (geometric offset) or uniformly
+from the dataset (p = 0.375). With ``hilp_trajectory_goal=future`` (default) the sampler adds ``future_obs``
+to each batch: s_{t+k} of the transition's own episode, k >= 1 geometric with continuation
+``hilp_goal_discount`` (0.99, HILP's ``future``), cut at the episode's end. With ``next`` (or a batch
+without ``future_obs``, e.g. the tabular harness) the trajectory goal is s', the nearest future state
+(V(s, s') bootstraps from V(s', s') = 0), and temporal distances to far goals are learnt only by
+bootstrapping through V(s', g). On the maze the future goals are what lets phi span rooms within a CPU
+budget (docs/results/maze_recipe.md, round 25).
+
+Reward tasks (``hilp_reward_inference``): HILP's least-squares z (``regression``), or ``goal``: the
+reward-weighted mean of phi(s') is a latent goal, acted on like a goal (``z_at``).
 
 Hyper-parameters (sources: [Z] HILP's zero-shot code hilp_zsrl, ``SFAgentConfig`` and its README
 commands; [G] HILP's goal-conditioned code hilp_gcrl/main.py flags; [S] SPEC 3):
@@ -123,9 +129,34 @@ class HILPModel(FBModel):
         self.phi.train(was_training)
         return out
 
+    @property
+    def reward_z_depends_on_state(self) -> bool:
+        return self.spec.reward_inference == "goal"
+
+    def z_at(self, task_z: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """The z to act with at ``obs``: z_R itself (``regression``), or sqrt(d) normalise(phi_R - phi(s)) for
+        the latent goal phi_R (``goal``); (d,) or (n, d) codes, one obs (obs_dim,) or a batch."""
+        if not self.reward_z_depends_on_state:
+            return task_z
+        state = as_tensor(obs, self.device)
+        single = state.dim() == 1 and task_z.dim() == 1
+        z = project_to_sphere(task_z.reshape(-1, task_z.shape[-1]) - self.features(state.reshape(-1, state.shape[-1])))
+        return z[0] if single else z
+
     @torch.no_grad()
     def infer_z_from_rewards(self, next_obs, rewards, obs=None) -> torch.Tensor:
-        """z_R = sqrt(d) normalise(pinv(phi(s') - phi(s)) r): least squares of rewards on phi differences."""
+        """The task code of labelled transitions (``spec.reward_inference``):
+
+        - ``regression``: z_R = sqrt(d) normalise(pinv(phi(s') - phi(s)) r), least squares of the rewards on phi
+          differences (HILP's zero-shot inference); a fixed z.
+        - ``goal``: the latent goal phi_R = sum_k r_k+ phi(s'_k) / sum_k r_k+ over the positive rewards, acted on
+          as a goal (``z_at``: z = phi_R - phi(s) at every state). For rewards that mark a region to reach.
+        """
+        if self.spec.reward_inference == "goal":
+            weights = as_tensor(rewards, self.device).reshape(-1).float().clamp_min(0)
+            if not torch.isfinite(weights).all() or weights.sum() == 0:
+                return torch.zeros(self.spec.z_dim, device=self.device)
+            return (weights[:, None] * self.features(next_obs).float()).sum(0) / weights.sum()
         if obs is None:
             raise FbperlError("HILP reward inference regresses rewards on phi(s') - phi(s): pass obs=")
         diff = (self.features(next_obs) - self.features(obs)).float()

@@ -130,13 +130,21 @@ class _Policy:
         self.state_dependent = self.goal is not None and getattr(model, "goal_z_depends_on_state", False)
         if z is not None:
             self.z = z.to(self.device).reshape(1, -1)
+            # a reward task's code that is a latent goal (HILP, hilp_reward_inference=goal): z recomputed per state
+            self.task_code = self.z if getattr(model, "reward_z_depends_on_state", False) else None
         else:
+            self.task_code = None
             self.z = None if self.state_dependent else model.infer_z_from_goal(self.goal)
         self.first_z: torch.Tensor | None = None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs_t = torch.as_tensor(np.asarray(obs, np.float32)[None], device=self.device)
-        z = self.model.infer_z_from_goal(self.goal, obs=obs_t) if self.state_dependent else self.z
+        if self.state_dependent:
+            z = self.model.infer_z_from_goal(self.goal, obs=obs_t)
+        elif self.task_code is not None:
+            z = self.model.z_at(self.task_code, obs_t)
+        else:
+            z = self.z
         if self.first_z is None:
             self.first_z = z
         return self.model.act(obs_t, z).cpu().numpy()[0]
