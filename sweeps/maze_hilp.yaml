@@ -39,5 +39,9 @@ variants:
   full: {b_input: observation}                    # phi on the whole state
   pos_lr: {b_input: goal, lr: 3.0e-4, lr_actor: 3.0e-4}  # 3x the reference rates (phi 1.5e-3)
   full_lr: {b_input: observation, lr: 3.0e-4, lr_actor: 3.0e-4}
+  # phi's targets move at Polyak 0.005 (HILP's tau): a value-iteration step of its distances takes ~200 updates,
+  # so after 16k updates distances span ~80 steps at most (phi_v was still falling: -31 at 16k). Faster targets:
+  tau02: {b_input: observation, hilp_phi_polyak: 0.02}
+  tau05: {b_input: observation, hilp_phi_polyak: 0.05}
 exclude:
-  - {variant: [pos, pos_lr, full_lr], dataset: [d1, d2]}
+  - {variant: [pos, pos_lr, full_lr, tau02], dataset: [d1, d2]}

@@ -93,6 +93,11 @@ class AgentConfig:
     # reward tasks: "regression" (HILP's least squares on phi(s') - phi(s)) or "goal" (the reward-weighted mean
     # of phi(s') is a latent goal, z = phi_goal - phi(s) at every state: for rewards that are a bump around a place)
     hilp_reward_inference: Literal["regression", "goal"] = "regression"
+    # HILP-Plan (HILP's test-time planning): replace the goal's phi by the mean phi of the hilp_planning_knns
+    # stored dataset states nearest the midpoint max(||phi(w) - phi(s)||, ||phi(w) - phi(g)||), this many times
+    hilp_planning_recursions: int = 0  # 0 = off; HILP-Plan uses 3
+    hilp_planning_states: int = 50_000  # dataset states stored with the model as waypoint candidates
+    hilp_planning_knns: int = 50
     # PSM (proto successor measures; fbperl.agents.psm cites the released code for each)
     psm_code_bits: int = 16  # bits of the proto-policy codes: 2^bits fixed pseudo-random policies
     psm_basis_steps: int = 0  # 0: every stage every update; N: the basis alone for N updates, then phi frozen
@@ -480,6 +485,11 @@ def validate(cfg: Config) -> None:
                               "from B(s') through O, a value network or its own maths: use measure_state=next")
     if not 0.0 < a.discount < 1.0:
         raise ConfigError(f"discount={a.discount} must be in (0, 1)")
+    if a.hilp_planning_recursions < 0:
+        raise ConfigError(f"hilp_planning_recursions={a.hilp_planning_recursions} must be 0 (off) or positive")
+    if a.hilp_planning_recursions and not 1 <= a.hilp_planning_knns <= a.hilp_planning_states:
+        raise ConfigError(f"hilp_planning_knns={a.hilp_planning_knns} must be between 1 and "
+                          f"hilp_planning_states={a.hilp_planning_states}")
     if not 0.0 <= a.hilp_goal_discount < 1.0:
         raise ConfigError(f"hilp_goal_discount={a.hilp_goal_discount} must be in [0, 1)")
     if a.algorithm == "hilp" and a.hilp_trajectory_goal == "future" and a.transition_steps != 1:

@@ -107,9 +107,9 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
     run_dir = out_dir / "run"
     result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
     dataset = Dataset.open(data_path)
-    from fbperl.model import FBModel
+    from fbperl.agents import load_model
 
-    model = FBModel.load(run_dir / MODEL_DIR)
+    model = load_model(run_dir / MODEL_DIR)  # the class model.json names (HILP with --agent hilp)
     tasks = list_tasks(DOMAIN)
     table = _score_table(run_dir / EVAL_CSV, dataset, tasks, settings)
     files = _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings)

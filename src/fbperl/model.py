@@ -44,6 +44,9 @@ class ModelSpec:
     discrete_policy: str = "argmax"
     softmax_temperature: float = 0.1
     reward_inference: str = "regression"  # HILP only: how reward labels become a task (agent key hilp_reward_inference)
+    planning_recursions: int = 0  # HILP only: test-time waypoint recursions (hilp_planning_recursions)
+    planning_states: int = 0  # HILP only: stored waypoint candidates (hilp_planning_states when planning is on)
+    planning_knns: int = 50
     b_input_indices: list[int] | None = None  # B sees obs[..., indices] (arch.b_input=goal); None: all of obs
     f_tile_indices: list[int] | None = None  # F and the actor read a tile coding of obs[..., indices] (arch.f_tiles)
     b_tile_indices: list[int] | None = None  # B reads a tile coding of its own input's [..., indices] (arch.b_tiles)
@@ -65,6 +68,9 @@ class ModelSpec:
         return cls(obs_dim=obs_dim, action_dim=action_dim, z_dim=a.z_dim, q_heads=a.q_heads, discrete=discrete,
                    arch=copy.deepcopy(cfg.arch), discrete_policy=a.discrete_policy,
                    softmax_temperature=a.softmax_temperature, reward_inference=a.hilp_reward_inference,
+                   planning_recursions=a.hilp_planning_recursions,
+                   planning_states=a.hilp_planning_states if a.hilp_planning_recursions else 0,
+                   planning_knns=a.hilp_planning_knns,
                    b_input_indices=b_indices,
                    f_tile_indices=tile_indices, b_tile_indices=b_tile_indices)
 

@@ -221,3 +221,68 @@ def test_a_reward_rollout_acts_with_the_z_of_each_state(monkeypatch):
     out = rollout(model, "point_mass_maze", "reach_top_left", 2, seed=0, z=torch.randn(16), max_steps=3, record=True)
     assert len(seen) == 3  # once per step, for both episodes at once
     np.testing.assert_allclose(torch.stack(seen).numpy(), out.trajectories[:, :3].transpose(1, 0, 2), rtol=1e-6)
+
+
+def test_hilp_plan_waypoint_is_the_mean_phi_of_the_states_nearest_the_midpoint(tmp_path):
+    """HILP-Plan: phi_g <- mean phi of the k stored states w minimising max(||phi(w) - phi(s)||, ||phi(w) - phi_g||)."""
+    from fbperl.agents import load_model
+
+    agent = _hilp(obs_dim=4, action_dim=2, hilp_planning_recursions=2, hilp_planning_states=40,
+                  hilp_planning_knns=3, hilp_reward_inference="goal")
+    model = agent.model
+    assert model.spec.planning_states == 40 and model.planning_obs.shape == (40, 4)
+    states = torch.randn(40, 4)
+    model.set_planning_states(states)
+    s, g = torch.randn(2, 4), torch.randn(2, 4)
+    phi_w, phi_s, phi_g = model.features(states), model.features(s), model.features(g)
+    expected = phi_g
+    for _ in range(2):
+        spread = torch.maximum(torch.cdist(phi_s, phi_w), torch.cdist(expected, phi_w))
+        expected = torch.stack([phi_w[row.argsort()[:3]].mean(0) for row in spread])
+    torch.testing.assert_close(model.waypoint(phi_g, phi_s), expected)
+    torch.testing.assert_close(model.infer_z_from_goal(g, obs=s), 4.0 * (expected - phi_s) / (expected - phi_s).norm(
+        dim=-1, keepdim=True))
+    # a reward task's latent goal is planned the same way
+    torch.testing.assert_close(model.z_at(phi_g[0], s[0]), model.infer_z_from_goal(g[0], obs=s[0]))
+    # the stored states travel with the model; the cache follows phi's parameters
+    model.save(tmp_path / "model")
+    loaded = load_model(tmp_path / "model")
+    torch.testing.assert_close(loaded.planning_obs, states)
+    torch.testing.assert_close(loaded.infer_z_from_goal(g, obs=s), model.infer_z_from_goal(g, obs=s))
+    with torch.no_grad():
+        next(model.phi.parameters()).add_(0.5)
+    assert not torch.allclose(model._candidate_features(), phi_w)
+    with pytest.raises(FbperlError, match="planning states of shape"):
+        model.set_planning_states(torch.zeros(3, 4))
+    # off: the goal itself
+    plain = _hilp(obs_dim=4, action_dim=2).model
+    assert not hasattr(plain, "planning_obs") and plain.waypoint(phi_g, phi_s) is phi_g
+
+
+def test_the_trainer_stores_seeded_dataset_states_for_planning(tmp_path):
+    from fbperl.data import Dataset
+    from fbperl.data.collect import collect
+    from fbperl.train.trainer import planning_states
+
+    dataset = Dataset.open(collect("point_mass_maze", "random", 300, tmp_path / "maze", seed=0, progress=False))
+    first, again = planning_states(dataset, 50, seed=3), planning_states(dataset, 50, seed=3)
+    np.testing.assert_array_equal(first, again)
+    obs = np.asarray(dataset.array("observation"))
+    assert all((obs == row).all(-1).any() for row in first)
+    assert len({row.tobytes() for row in first}) == 50  # without replacement when the data has enough rows
+    assert planning_states(dataset, 400, seed=0).shape == (400, 4)  # with replacement when it has fewer
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"hilp_planning_recursions": -1}, "must be 0 \\(off\\) or positive"),
+    ({"hilp_planning_recursions": 3, "hilp_planning_knns": 0}, "hilp_planning_knns=0 must be between 1"),
+])
+def test_bad_planning_settings_are_refused(overrides, message):
+    from fbperl.config import validate
+    from fbperl.errors import ConfigError
+
+    cfg = config_for("hilp", "demo")
+    for key, value in overrides.items():
+        set_key(cfg, key, value)
+    with pytest.raises(ConfigError, match=message):
+        validate(cfg)

@@ -116,6 +116,42 @@ class HILPModel(FBModel):
         self.forward_map = build_forward(spec)
         self.phi = build_phi(spec)
         self.actor = build_actor(spec)
+        if spec.planning_recursions:  # HILP-Plan's waypoint candidates: dataset states saved with the model
+            self.register_buffer("planning_obs", torch.zeros(spec.planning_states, spec.obs_dim))
+        self._planning_phi: tuple[tuple, torch.Tensor] | None = None  # (phi parameter versions, phi(planning_obs))
+
+    def set_planning_states(self, obs) -> None:
+        """Store the dataset states HILP-Plan picks waypoints from ((planning_states, obs_dim))."""
+        obs = as_tensor(obs, self.device).float()
+        if obs.shape != self.planning_obs.shape:
+            raise FbperlError(f"planning states of shape {tuple(obs.shape)}, expected {tuple(self.planning_obs.shape)}")
+        self.planning_obs.copy_(obs)
+        self._planning_phi = None
+
+    def _candidate_features(self) -> torch.Tensor:
+        """phi of the stored planning states, recomputed only when phi's parameters or the states changed."""
+        key = (self.planning_obs._version, self.planning_obs.data_ptr(),
+               *(p._version for p in self.phi.parameters()), *(p.data_ptr() for p in self.phi.parameters()))
+        if self._planning_phi is None or self._planning_phi[0] != key:
+            features = torch.cat([self.features(chunk) for chunk in self.planning_obs.split(8192)])
+            self._planning_phi = (key, features)
+        return self._planning_phi[1]
+
+    @torch.no_grad()
+    def waypoint(self, phi_goal: torch.Tensor, phi_state: torch.Tensor) -> torch.Tensor:
+        """HILP-Plan: ``planning_recursions`` times, phi_goal <- the mean phi of the ``planning_knns`` stored states
+        w with the smallest max(||phi(w) - phi(s)||, ||phi(w) - phi_goal||) (the midpoint); (n, d) in and out.
+        Without planning, phi_goal itself."""
+        if not self.spec.planning_recursions:
+            return phi_goal
+        candidates = self._candidate_features()
+        k = min(self.spec.planning_knns, candidates.shape[0])
+        to_state = torch.cdist(phi_state, candidates)  # (n, m)
+        for _ in range(self.spec.planning_recursions):
+            spread = torch.maximum(to_state, torch.cdist(phi_goal, candidates))
+            nearest = spread.topk(k, dim=-1, largest=False).indices  # (n, k)
+            phi_goal = candidates[nearest].mean(1)
+        return phi_goal
 
     def backward(self, obs: torch.Tensor) -> torch.Tensor:
         raise FbperlError("HILP has no backward map B; its state representation is model.features(obs)")
@@ -140,7 +176,9 @@ class HILPModel(FBModel):
             return task_z
         state = as_tensor(obs, self.device)
         single = state.dim() == 1 and task_z.dim() == 1
-        z = project_to_sphere(task_z.reshape(-1, task_z.shape[-1]) - self.features(state.reshape(-1, state.shape[-1])))
+        phi_state = self.features(state.reshape(-1, state.shape[-1]))
+        phi_goal = task_z.reshape(-1, task_z.shape[-1]).expand(phi_state.shape[0], -1)
+        z = project_to_sphere(self.waypoint(phi_goal, phi_state) - phi_state)
         return z[0] if single else z
 
     @torch.no_grad()
@@ -168,13 +206,15 @@ class HILPModel(FBModel):
 
     @torch.no_grad()
     def infer_z_from_goal(self, goal_obs, obs=None) -> torch.Tensor:
-        """z_g = sqrt(d) normalise(phi(g) - phi(s)); one (goal, state) or batches of them."""
+        """z_g = sqrt(d) normalise(phi(g) - phi(s)) (phi(g) replaced by HILP-Plan's waypoint with planning);
+        one (goal, state) or batches of them."""
         if obs is None:
             raise FbperlError("HILP's goal z = phi(g) - phi(s) depends on the current state: pass obs=")
         goal, state = as_tensor(goal_obs, self.device), as_tensor(obs, self.device)
         single = goal.dim() == 1 and state.dim() == 1
-        z = project_to_sphere(self.features(goal.reshape(-1, goal.shape[-1])) -
-                              self.features(state.reshape(-1, state.shape[-1])))
+        phi_state = self.features(state.reshape(-1, state.shape[-1]))
+        phi_goal = self.features(goal.reshape(-1, goal.shape[-1])).expand(phi_state.shape[0], -1)
+        z = project_to_sphere(self.waypoint(phi_goal, phi_state) - phi_state)
         return z[0] if single else z
 
     @classmethod

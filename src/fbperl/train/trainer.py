@@ -49,6 +49,13 @@ def future_goal_discount(cfg: Config) -> float | None:
     return None
 
 
+def planning_states(dataset: Dataset, n: int, seed: int) -> np.ndarray:
+    """``n`` observations drawn from ``dataset`` with a fixed seed (with replacement only if it has fewer rows)."""
+    rng = np.random.default_rng(seed + 30_011)
+    rows = np.sort(rng.choice(len(dataset), size=n, replace=len(dataset) < n))
+    return np.asarray(dataset.gather("observation", rows), dtype=np.float32)
+
+
 class Trainer:
     """Owns one run: agent, sampler, logs, evaluation schedule and checkpoints."""
 
@@ -69,6 +76,9 @@ class Trainer:
         obs_stats = self.dataset.observation_statistics() if cfg.arch.obs_norm else None
         self.agent = make_agent(cfg, dataset.obs_dim, dataset.action_dim, discrete=discrete, device=self.device,
                                 domain=self.domain, obs_stats=obs_stats)
+        if getattr(self.agent.model.spec, "planning_states", 0):
+            self.agent.model.set_planning_states(planning_states(self.dataset, self.agent.model.spec.planning_states,
+                                                                 t.seed))
         self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
         self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
         self.metrics_log = rundir.metrics_log(self.run_dir)
