@@ -251,7 +251,7 @@ def test_hilp_plan_waypoint_is_the_mean_phi_of_the_states_nearest_the_midpoint(t
     torch.testing.assert_close(loaded.infer_z_from_goal(g, obs=s), model.infer_z_from_goal(g, obs=s))
     with torch.no_grad():
         next(model.phi.parameters()).add_(0.5)
-    assert not torch.allclose(model._candidate_features(), phi_w)
+    assert not torch.allclose(model._candidate_features()[0], phi_w)
     with pytest.raises(FbperlError, match="planning states of shape"):
         model.set_planning_states(torch.zeros(3, 4))
     # off: the goal itself

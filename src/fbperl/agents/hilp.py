@@ -118,7 +118,7 @@ class HILPModel(FBModel):
         self.actor = build_actor(spec)
         if spec.planning_recursions:  # HILP-Plan's waypoint candidates: dataset states saved with the model
             self.register_buffer("planning_obs", torch.zeros(spec.planning_states, spec.obs_dim))
-        self._planning_phi: tuple[tuple, torch.Tensor] | None = None  # (phi parameter versions, phi(planning_obs))
+        self._planning_phi: tuple | None = None  # (phi parameter versions, (phi(planning_obs), squared norms))
 
     def set_planning_states(self, obs) -> None:
         """Store the dataset states HILP-Plan picks waypoints from ((planning_states, obs_dim))."""
@@ -128,13 +128,14 @@ class HILPModel(FBModel):
         self.planning_obs.copy_(obs)
         self._planning_phi = None
 
-    def _candidate_features(self) -> torch.Tensor:
-        """phi of the stored planning states, recomputed only when phi's parameters or the states changed."""
+    def _candidate_features(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """phi of the stored planning states and their squared norms, recomputed only when phi's parameters or
+        the states changed."""
         key = (self.planning_obs._version, self.planning_obs.data_ptr(),
                *(p._version for p in self.phi.parameters()), *(p.data_ptr() for p in self.phi.parameters()))
         if self._planning_phi is None or self._planning_phi[0] != key:
             features = torch.cat([self.features(chunk) for chunk in self.planning_obs.split(8192)])
-            self._planning_phi = (key, features)
+            self._planning_phi = (key, (features, features.pow(2).sum(-1)))
         return self._planning_phi[1]
 
     @torch.no_grad()
@@ -144,11 +145,16 @@ class HILPModel(FBModel):
         Without planning, phi_goal itself."""
         if not self.spec.planning_recursions:
             return phi_goal
-        candidates = self._candidate_features()
+        candidates, candidates_sq = self._candidate_features()
         k = min(self.spec.planning_knns, candidates.shape[0])
-        to_state = torch.cdist(phi_state, candidates)  # (n, m)
+
+        def squared_distances(points):  # (n, m): ||p||^2 + ||w||^2 - 2 p.w, one matrix product
+            return torch.addmm(candidates_sq[None], points, candidates.T, alpha=-2.0) + points.pow(2).sum(-1, keepdim=True)
+
+        to_state = squared_distances(phi_state)
         for _ in range(self.spec.planning_recursions):
-            spread = torch.maximum(to_state, torch.cdist(phi_goal, candidates))
+            # the max of two distances ranks as the max of their squares
+            spread = torch.maximum(to_state, squared_distances(phi_goal))
             nearest = spread.topk(k, dim=-1, largest=False).indices  # (n, k)
             phi_goal = candidates[nearest].mean(1)
         return phi_goal
