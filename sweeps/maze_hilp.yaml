@@ -43,5 +43,13 @@ variants:
   # so after 16k updates distances span ~80 steps at most (phi_v was still falling: -31 at 16k). Faster targets:
   tau02: {b_input: observation, hilp_phi_polyak: 0.02}
   tau05: {b_input: observation, hilp_phi_polyak: 0.05}
+  # a 32-dimensional latent (HILP's goal-conditioned code uses 32) instead of the maze's 100, widths held
+  tau02_z32: {b_input: observation, hilp_phi_polyak: 0.02, z_dim: 32, preprocessor_feature_dim: 112,
+              hilp_phi_hidden_dim: 112, b_hidden_dim: 112}
+  # phi also on a tile coding of the position (b_tiles: 4 shifted 16 x 16 grids over +-2 std): a geodesic distance
+  # jumps across the maze's thin dividers, which a smooth MLP on (x, y) interpolates through (round 19 for FB's F)
+  tau02_bt16: {b_input: observation, hilp_phi_polyak: 0.02, b_tiles: 16}
+  tau02_tiles: {b_input: observation, hilp_phi_polyak: 0.02, b_tiles: 16, f_tiles: 12}  # and the critic and actor
 exclude:
   - {variant: [pos, pos_lr, full_lr, tau02], dataset: [d1, d2]}
+  - {variant: [tau02_z32, tau02_bt16, tau02_tiles], dataset: [d2]}

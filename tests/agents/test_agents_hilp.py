@@ -114,7 +114,7 @@ def test_phi_on_the_normalised_position_survives_save_and_load(tmp_path):
 
     mean, std = np.array([0.1, -0.2, 0.0, 0.0]), np.array([0.2, 0.1, 0.01, 0.02])
     cfg = config_for("hilp", "demo")
-    for key, value in {**TINY, "obs_norm": True, "b_input": "goal", "f_tiles": 6}.items():
+    for key, value in {**TINY, "obs_norm": True, "b_input": "goal", "f_tiles": 6, "b_tiles": 5}.items():
         set_key(cfg, key, value)
     agent = make_agent(cfg, 4, 2, domain="point_mass_maze", obs_stats=(mean, std))
     obs = torch.randn(8, 4) * torch.tensor(std, dtype=torch.float32) + torch.tensor(mean, dtype=torch.float32)
@@ -124,10 +124,12 @@ def test_phi_on_the_normalised_position_survives_save_and_load(tmp_path):
     for net in (agent.model.phi, agent.phi2, agent.target_phi1, agent.target_phi2):
         inner = net.input_map
         np.testing.assert_allclose(inner.mean.numpy(), mean[:2], rtol=1e-6)
-    # phi(x) is the MLP of (x - mean) / std
+    # phi(x) is the MLP of (x - mean) / std with its tile coding appended
     x = (obs[:, :2] - torch.tensor(mean[:2], dtype=torch.float32)) / torch.tensor(std[:2], dtype=torch.float32)
     agent.model.phi.eval()
-    torch.testing.assert_close(agent.model.phi.net(x), agent.model.features(obs))
+    coded = agent.model.phi.net
+    assert coded.features.out_dim == 2 + 4 * 5 * 5  # the position and 4 tilings of 5 x 5 cells
+    torch.testing.assert_close(coded.net(coded.features(x)), agent.model.features(obs))  # dense = sparse
     agent.model.save(tmp_path / "model")
     loaded = load_model(tmp_path / "model")
     torch.testing.assert_close(loaded.features(obs), agent.model.features(obs))
@@ -238,8 +240,12 @@ def test_hilp_plan_waypoint_is_the_mean_phi_of_the_states_nearest_the_midpoint(t
     expected = phi_g
     for _ in range(2):
         spread = torch.maximum(torch.cdist(phi_s, phi_w), torch.cdist(expected, phi_w))
-        expected = torch.stack([phi_w[row.argsort()[:3]].mean(0) for row in spread])
+        mean = torch.stack([phi_w[row.argsort()[:3]].mean(0) for row in spread])
+        closer = (mean - phi_s).norm(dim=-1) < (expected - phi_s).norm(dim=-1)
+        expected = torch.where(closer[:, None], mean, expected)
     torch.testing.assert_close(model.waypoint(phi_g, phi_s), expected)
+    # a goal at the state itself stays the goal: no waypoint is nearer
+    torch.testing.assert_close(model.waypoint(phi_s, phi_s), phi_s)
     torch.testing.assert_close(model.infer_z_from_goal(g, obs=s), 4.0 * (expected - phi_s) / (expected - phi_s).norm(
         dim=-1, keepdim=True))
     # a reward task's latent goal is planned the same way

@@ -404,7 +404,7 @@ def test_dataset_statistics_match_numpy(tmp_path):
                                rtol=1e-5, atol=1e-7)
 
 
-@pytest.mark.parametrize("key, value", [("b_fourier_features", 8), ("f_fourier_features", 8), ("b_tiles", 8)])
+@pytest.mark.parametrize("key, value", [("b_fourier_features", 8), ("f_fourier_features", 8)])
 def test_hilp_refuses_the_fb_input_options(key, value):
     cfg = config_for("hilp", "demo")
     setattr(cfg.arch, key, value)

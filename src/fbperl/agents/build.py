@@ -27,9 +27,9 @@ def make_agent(cfg: Config, obs_dim: int, action_dim: int, discrete: bool = Fals
         from fbperl.agents.hilp import HILPAgent
 
         n = cfg.arch
-        if n.b_fourier_features or n.f_fourier_features or n.b_tiles:
-            raise ConfigError("b_fourier_features, f_fourier_features and b_tiles are options of the FB-family "
-                              "agents, not of hilp (it takes obs_norm, b_input=goal for phi and f_tiles)")
+        if n.b_fourier_features or n.f_fourier_features:
+            raise ConfigError("b_fourier_features and f_fourier_features are options of the FB-family agents, not of "
+                              "hilp (it takes obs_norm, b_input=goal and b_tiles for phi, f_tiles for its critic and actor)")
         return HILPAgent(cfg, obs_dim, action_dim, discrete=discrete, device=device, domain=domain,
                          obs_stats=obs_stats)
     if algorithm == "psm":

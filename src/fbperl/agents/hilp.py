@@ -61,7 +61,7 @@ from fbperl.errors import FbperlError
 from fbperl.model import (FBModel, ModelSpec, as_tensor, build_actor, build_forward, every_action, mix_z,
                           sample_gaussian_z)
 from fbperl.nets.init import init_weights
-from fbperl.nets.inputs import set_input_statistics, with_input
+from fbperl.nets.inputs import set_input_statistics, with_input, with_tiles
 from fbperl.nets.mlp import mlp, project_to_sphere
 
 GOAL_REACHED_EPS = 1e-6  # ||s - g|| below this is "goal reached" (reward 0, no bootstrap)
@@ -93,11 +93,13 @@ def successor_feature_loss(forward: torch.Tensor, target: torch.Tensor) -> torch
 
 
 def build_phi(spec: ModelSpec) -> nn.Module:
-    """phi(s): an MLP on the observation (standardised with ``obs_norm``; only the goal space with ``b_input=goal``)."""
+    """phi(s): an MLP on the observation (standardised with ``obs_norm``; only the goal space with ``b_input=goal``;
+    with B's tile coding of the goal space appended with ``b_tiles``: phi takes B's place)."""
     a = spec.arch
 
     def make(in_dim):
         return mlp(in_dim, a.hilp_phi_hidden_dim, spec.z_dim, a.hilp_phi_layers)
+    make = with_tiles(make, spec.b_tile_indices, a.b_tiles, a.b_tilings, a.b_tile_extent)
     return with_input(make, spec.obs_dim, spec.b_input_indices, a.obs_norm)
 
 
@@ -141,8 +143,9 @@ class HILPModel(FBModel):
     @torch.no_grad()
     def waypoint(self, phi_goal: torch.Tensor, phi_state: torch.Tensor) -> torch.Tensor:
         """HILP-Plan: ``planning_recursions`` times, phi_goal <- the mean phi of the ``planning_knns`` stored states
-        w with the smallest max(||phi(w) - phi(s)||, ||phi(w) - phi_goal||) (the midpoint); (n, d) in and out.
-        Without planning, phi_goal itself."""
+        w with the smallest max(||phi(w) - phi(s)||, ||phi(w) - phi_goal||) (the midpoint) -- unless that mean is
+        no nearer phi(s) than phi_goal (HILP's code has no such guard: near the goal, the k states around the
+        midpoint average to a point beyond it); (n, d) in and out. Without planning, phi_goal itself."""
         if not self.spec.planning_recursions:
             return phi_goal
         candidates, candidates_sq = self._candidate_features()
@@ -156,7 +159,10 @@ class HILPModel(FBModel):
             # the max of two distances ranks as the max of their squares
             spread = torch.maximum(to_state, squared_distances(phi_goal))
             nearest = spread.topk(k, dim=-1, largest=False).indices  # (n, k)
-            phi_goal = candidates[nearest].mean(1)
+            waypoint = candidates[nearest].mean(1)
+            # near the goal, the k states around the midpoint average to a point farther than the goal: keep the goal
+            closer = (waypoint - phi_state).norm(dim=-1) < (phi_goal - phi_state).norm(dim=-1)
+            phi_goal = torch.where(closer[:, None], waypoint, phi_goal)
         return phi_goal
 
     def backward(self, obs: torch.Tensor) -> torch.Tensor:
