@@ -52,4 +52,5 @@ variants:
   tau02_tiles: {b_input: observation, hilp_phi_polyak: 0.02, b_tiles: 16, f_tiles: 12}  # and the critic and actor
 exclude:
   - {variant: [pos, pos_lr, full_lr, tau02], dataset: [d1, d2]}
-  - {variant: [tau02_z32, tau02_bt16, tau02_tiles], dataset: [d2]}
+  - {variant: [tau02_z32, tau02_bt16], dataset: [d1, d2]}
+  - {variant: [tau02_tiles], dataset: [d2]}
