@@ -7,8 +7,9 @@ one F head on exact 20-step held-action transitions, acting with the network ave
 ``--agent fbperl-light`` scores higher on the same recipe but takes ~24 minutes) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
-curve and pictures of the trajectories. docs/results/maze_recipe.md holds the measurements behind
-every setting.
+curve and pictures of the trajectories. ``--agent hilp --recipe maze-cpu-hilp`` trains HILP instead (goals
+from random starts 40-44 %, reach tasks in the start room only; round 25). docs/results/maze_recipe.md holds
+the measurements behind every setting.
 """
 
 from __future__ import annotations

@@ -54,6 +54,47 @@ def test_demo_trains_another_shipped_recipe(tmp_path):
     assert (out / "demo_table.md").stat().st_size > 0
 
 
+def test_demo_trains_hilp_on_its_recipe(tmp_path):
+    """`--agent hilp --recipe maze-cpu-hilp`: HILP's model class is loaded for the table and the figures, with its
+    future-state goals, faster phi targets and reward tasks read as latent goals."""
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--agent", "hilp", "--recipe", "maze-cpu-hilp", "--out", str(out),
+                 "--no-progress"]) == 0
+    cfg = yaml.safe_load((out / "run" / "config.yaml").read_text())
+    assert cfg["agent_name"] == "hilp" and cfg["agent"]["algorithm"] == "hilp"
+    assert (cfg["agent"]["hilp_trajectory_goal"], cfg["agent"]["hilp_phi_polyak"], cfg["agent"]["hilp_reward_inference"],
+            cfg["arch"]["obs_norm"]) == ("future", 0.05, "goal", True)
+    from fbperl.agents import load_model
+
+    model = load_model(out / "run" / "model")
+    assert type(model).__name__ == "HILPModel" and model.reward_z_depends_on_state
+    for name in ("demo_table.md", "trajectories.png", "goal_trajectories.png"):
+        assert (out / name).stat().st_size > 0, name
+
+
+@pytest.mark.slow
+def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
+    """HILP on `maze-cpu-hilp` (docs/results/maze_recipe.md, round 25), on the demo's data, for 8000 updates:
+    goals from random starts succeed far more often than the random policy's 0 %. Measured at 8k on the demo's
+    three datasets: 42-47 % (16k: 44 % on each), fb on its recipe 6-19 %; the top-left reach task 758-778."""
+    from fbperl.agents import resolve_config
+    from fbperl.data.collect import collect
+    from fbperl.data.relabel import relabel
+    from fbperl.train import train
+
+    data = collect("point_mass_maze", "random", 100_000, tmp_path / "maze", seed=0, episode_length=1000,
+                   options={"hold": 25}, start="anywhere", progress=False)
+    relabel(data, ["reach_top_left"], workers=1, progress=False)
+    cfg = resolve_config("hilp", "maze-cpu-hilp", ["steps=8000", "eval_every=8000", "eval_episodes=3",
+                                                    "checkpoint_every=8000", "eval_goal_starts=anywhere", "seed=0",
+                                                    "device=cpu"], domain="point_mass_maze")
+    train(cfg, data, tmp_path / "run", progress=False)
+    frame = pd.read_csv(tmp_path / "run" / "eval.csv")
+    goals = frame[frame["kind"] == "goal_anywhere"]
+    assert len(goals) == 36 and goals["success"].astype(float).mean() >= 0.25, goals
+    assert frame[frame["task"] == "reach_top_left"]["return"].mean() > 400
+
+
 @pytest.mark.slow
 def test_the_demo_reaches_far_rooms_with_seed_0(tmp_path):
     """The whole `fbperl demo --seed 0` (fb on maze-cpu-tiles, 16k updates, ~12 minutes), against the learning
