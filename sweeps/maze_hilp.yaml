@@ -50,7 +50,10 @@ variants:
   # jumps across the maze's thin dividers, which a smooth MLP on (x, y) interpolates through (round 19 for FB's F)
   tau02_bt16: {b_input: observation, hilp_phi_polyak: 0.02, b_tiles: 16}
   tau02_tiles: {b_input: observation, hilp_phi_polyak: 0.02, b_tiles: 16, f_tiles: 12}  # and the critic and actor
+  # twice HILP's share of random goals: pairs of close states on either side of a divider, the evidence that phi
+  # must not interpolate through it, come only from random goals (trajectories do not cross walls)
+  tau05_rg75: {b_input: observation, hilp_phi_polyak: 0.05, hilp_random_goal: 0.75}
 exclude:
-  - {variant: [pos, pos_lr, full_lr, tau02], dataset: [d1, d2]}
+  - {variant: [pos, pos_lr, full_lr, tau02, tau05_rg75], dataset: [d1, d2]}
   - {variant: [tau02_z32, tau02_bt16], dataset: [d1, d2]}
   - {variant: [tau02_tiles], dataset: [d2]}
