@@ -96,8 +96,10 @@ def test_the_trainer_draws_future_goals_only_for_hilp_with_future_trajectory_goa
 @pytest.mark.parametrize("overrides, message", [
     ({"hilp_goal_discount": 1.0}, r"hilp_goal_discount=1.0 must be in \[0, 1\)"),
     ({"transition_steps": 4}, "hilp_trajectory_goal=future draws goals along one-step transitions"),
+    ({"hilp_planning_recursions": -1}, r"must be 0 \(off\) or positive"),
+    ({"hilp_planning_recursions": 3, "hilp_planning_knns": 0}, "hilp_planning_knns=0 must be between 1"),
 ])
-def test_bad_trajectory_goal_settings_are_refused(overrides, message):
+def test_bad_trajectory_goal_and_planning_settings_are_refused(overrides, message):
     from fbperl.config import validate
     from fbperl.errors import ConfigError
 
@@ -277,18 +279,3 @@ def test_the_trainer_stores_seeded_dataset_states_for_planning(tmp_path):
     assert all((obs == row).all(-1).any() for row in first)
     assert len({row.tobytes() for row in first}) == 50  # without replacement when the data has enough rows
     assert planning_states(dataset, 400, seed=0).shape == (400, 4)  # with replacement when it has fewer
-
-
-@pytest.mark.parametrize("overrides, message", [
-    ({"hilp_planning_recursions": -1}, "must be 0 \\(off\\) or positive"),
-    ({"hilp_planning_recursions": 3, "hilp_planning_knns": 0}, "hilp_planning_knns=0 must be between 1"),
-])
-def test_bad_planning_settings_are_refused(overrides, message):
-    from fbperl.config import validate
-    from fbperl.errors import ConfigError
-
-    cfg = config_for("hilp", "demo")
-    for key, value in overrides.items():
-        set_key(cfg, key, value)
-    with pytest.raises(ConfigError, match=message):
-        validate(cfg)
