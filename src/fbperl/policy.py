@@ -99,7 +99,8 @@ def policy_for(model, z=None, *, goal=None, rewards=None, action_space=None) -> 
         z = model.infer_z_from_goal(np.asarray(goal, np.float32))
     elif rewards is not None:
         if len(rewards) not in (2, 3):
-            raise FbperlError("rewards must be (next_observations, rewards) or (observations, next_observations, rewards)")
+            raise FbperlError("rewards must be (next_observations, rewards) or "
+                              "(observations, next_observations, rewards)")
         obs = np.asarray(rewards[0], np.float32) if len(rewards) == 3 else None
         states, values = (np.asarray(x, np.float32) for x in rewards[-2:])
         code = model.infer_z_from_rewards(states, values, obs=obs)

@@ -152,7 +152,8 @@ class HILPModel(FBModel):
         k = min(self.spec.planning_knns, candidates.shape[0])
 
         def squared_distances(points):  # (n, m): ||p||^2 + ||w||^2 - 2 p.w, one matrix product
-            return torch.addmm(candidates_sq[None], points, candidates.T, alpha=-2.0) + points.pow(2).sum(-1, keepdim=True)
+            cross = torch.addmm(candidates_sq[None], points, candidates.T, alpha=-2.0)
+            return cross + points.pow(2).sum(-1, keepdim=True)
 
         to_state = squared_distances(phi_state)
         for _ in range(self.spec.planning_recursions):
