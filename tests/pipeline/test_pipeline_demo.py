@@ -85,13 +85,14 @@ def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
     data = collect("point_mass_maze", "random", 100_000, tmp_path / "maze", seed=0, episode_length=1000,
                    options={"hold": 25}, start="anywhere", progress=False)
     relabel(data, ["reach_top_left"], workers=1, progress=False)
-    cfg = resolve_config("hilp", "maze-cpu-hilp", ["steps=8000", "eval_every=8000", "eval_episodes=3",
+    cfg = resolve_config("hilp", "maze-cpu-hilp", ["steps=8000", "eval_every=8000", "eval_episodes=6",
                                                     "checkpoint_every=8000", "eval_goal_starts=anywhere", "seed=0",
                                                     "device=cpu"], domain="point_mass_maze")
     train(cfg, data, tmp_path / "run", progress=False)
     frame = pd.read_csv(tmp_path / "run" / "eval.csv")
     goals = frame[frame["kind"] == "goal_anywhere"]
-    assert len(goals) == 36 and goals["success"].astype(float).mean() >= 0.25, goals
+    assert len(goals) == 36, goals  # 3 episodes per goal (half the reach tasks' 6)
+    assert goals["success"].astype(float).mean() >= 0.25, goals["success"].astype(float).mean()
     assert frame[frame["task"] == "reach_top_left"]["return"].mean() > 400
 
 
