@@ -22,6 +22,11 @@ import torch
 from fbperl.errors import FbperlError
 
 
+def _float_tensor(x, device) -> torch.Tensor:
+    """A float32 copy of an array or tensor on ``device``."""
+    return torch.as_tensor(np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x, np.float32), device=device)
+
+
 class Policy:
     """``policy(obs) -> action`` for a fixed z; ``policy.z`` is the task's latent (d,).
 
@@ -32,16 +37,12 @@ class Policy:
 
     def __init__(self, model, z=None, action_space=None, *, goal=None, task_code=None):
         self.model = model.eval()
-        self.goal = None if goal is None else torch.as_tensor(np.asarray(goal, np.float32), device=model.device)
-        self.task_code = None if task_code is None else torch.as_tensor(np.asarray(
-            task_code.detach().cpu() if isinstance(task_code, torch.Tensor) else task_code), dtype=torch.float32,
-            device=model.device)
+        self.goal, self.task_code = (None if x is None else _float_tensor(x, model.device) for x in (goal, task_code))
         if (z is None) == (self.goal is None and self.task_code is None):
             raise FbperlError("Policy needs a fixed z, or a goal / task code for a state-dependent z")
         if self.goal is not None and self.goal.shape != (model.spec.obs_dim,):
             raise FbperlError(f"goal has shape {tuple(self.goal.shape)}, the model expects ({model.spec.obs_dim},)")
-        self.z = None if z is None else torch.as_tensor(np.asarray(z.detach().cpu() if isinstance(z, torch.Tensor)
-                                                                   else z), dtype=torch.float32, device=model.device)
+        self.z = None if z is None else _float_tensor(z, model.device)
         for latent in (self.z, self.task_code):
             if latent is not None and latent.shape != (model.spec.z_dim,):
                 raise FbperlError(f"z has shape {tuple(latent.shape)}, the model's z_dim is {model.spec.z_dim}")

@@ -188,11 +188,15 @@ class HILPModel(FBModel):
         if not self.reward_z_depends_on_state:
             return task_z
         state = as_tensor(obs, self.device)
-        single = state.dim() == 1 and task_z.dim() == 1
+        z = self._z_toward(task_z.reshape(-1, task_z.shape[-1]), state)
+        return z[0] if state.dim() == 1 and task_z.dim() == 1 else z
+
+    def _z_toward(self, phi_goal: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """sqrt(d) normalise(phi_goal - phi(s)) (phi_goal -> HILP-Plan's waypoint with planning): (n, d) for one
+        phi_goal (1, d) or one per state (n, d), and states (obs_dim,) or (n, obs_dim)."""
         phi_state = self.features(state.reshape(-1, state.shape[-1]))
-        phi_goal = task_z.reshape(-1, task_z.shape[-1]).expand(phi_state.shape[0], -1)
-        z = project_to_sphere(self.waypoint(phi_goal, phi_state) - phi_state)
-        return z[0] if single else z
+        phi_goal = phi_goal.expand(phi_state.shape[0], -1)
+        return project_to_sphere(self.waypoint(phi_goal, phi_state) - phi_state)
 
     @torch.no_grad()
     def infer_z_from_rewards(self, next_obs, rewards, obs=None) -> torch.Tensor:
@@ -224,11 +228,8 @@ class HILPModel(FBModel):
         if obs is None:
             raise FbperlError("HILP's goal z = phi(g) - phi(s) depends on the current state: pass obs=")
         goal, state = as_tensor(goal_obs, self.device), as_tensor(obs, self.device)
-        single = goal.dim() == 1 and state.dim() == 1
-        phi_state = self.features(state.reshape(-1, state.shape[-1]))
-        phi_goal = self.features(goal.reshape(-1, goal.shape[-1])).expand(phi_state.shape[0], -1)
-        z = project_to_sphere(self.waypoint(phi_goal, phi_state) - phi_state)
-        return z[0] if single else z
+        z = self._z_toward(self.features(goal.reshape(-1, goal.shape[-1])), state)
+        return z[0] if goal.dim() == 1 and state.dim() == 1 else z
 
     @classmethod
     def spec_from_dict(cls, data: dict[str, Any]) -> ModelSpec:
