@@ -90,6 +90,10 @@ class AgentConfig:
     hilp_random_goal: float = 0.375  # P(goal = a random batch state) instead of the trajectory's future
     hilp_trajectory_goal: Literal["future", "next"] = "future"  # trajectory goal: s_{t+k}, k geometric; or s'
     hilp_goal_discount: float = 0.99  # continuation of that geometric k (HILP's future=0.99)
+    # P(goal = one of the hilp_near_goal_k batch states nearest s, in the domain's goal space where it has one):
+    # close pairs on either side of a wall, the evidence that phi must not interpolate through it
+    hilp_near_goal: float = 0.0
+    hilp_near_goal_k: int = 8
     # reward tasks: "regression" (HILP's least squares on phi(s') - phi(s)) or "goal" (the reward-weighted mean
     # of phi(s') is a latent goal, z = phi_goal - phi(s) at every state: for rewards that are a bump around a place)
     hilp_reward_inference: Literal["regression", "goal"] = "regression"
@@ -490,6 +494,11 @@ def validate(cfg: Config) -> None:
     if a.hilp_planning_recursions and not 1 <= a.hilp_planning_knns <= a.hilp_planning_states:
         raise ConfigError(f"hilp_planning_knns={a.hilp_planning_knns} must be between 1 and "
                           f"hilp_planning_states={a.hilp_planning_states}")
+    if not (0.0 <= a.hilp_random_goal and 0.0 <= a.hilp_near_goal and a.hilp_random_goal + a.hilp_near_goal <= 1.0):
+        raise ConfigError(f"hilp_random_goal={a.hilp_random_goal} and hilp_near_goal={a.hilp_near_goal} are "
+                          "probabilities of one draw: each >= 0, together at most 1")
+    if a.hilp_near_goal_k < 1:
+        raise ConfigError(f"hilp_near_goal_k={a.hilp_near_goal_k} must be at least 1")
     if not 0.0 <= a.hilp_goal_discount < 1.0:
         raise ConfigError(f"hilp_goal_discount={a.hilp_goal_discount} must be in [0, 1)")
     if a.algorithm == "hilp" and a.hilp_trajectory_goal == "future" and a.transition_steps != 1:

@@ -240,6 +240,19 @@ class HILPModel(FBModel):
         return ModelSpec.from_dict({**data, "arch": arch})
 
 
+def near_goal_indices(domain: str | None, obs_dim: int) -> list[int] | None:
+    """The observation indices near goals are found in: the domain's goal space, None (all) without one."""
+    from fbperl.envs.domains import domain_spec
+
+    if domain is None:
+        return None
+    try:
+        spec = domain_spec(domain)
+    except FbperlError:
+        return None  # a user's environment without a registered domain
+    return list(spec.goal_indices) if spec.goal_indices is not None and spec.obs_dim == obs_dim else None
+
+
 class HILPAgent(NamedStateMixin):
     """phi (two value heads + targets), latent critic (+ target), actor, optimisers and the update."""
 
@@ -270,6 +283,9 @@ class HILPAgent(NamedStateMixin):
         self.actor_optimizer = make_optimizer(a, self.model.actor.parameters(), a.lr_actor) if self.model.actor else None
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(cfg.train.seed + 1)
+        self.near_goal_indices = near_goal_indices(domain, obs_dim) if a.hilp_near_goal > 0 else None
+        std = obs_stats[1] if obs_stats is not None else torch.ones(obs_dim)
+        self.near_goal_scale = torch.as_tensor(std, dtype=torch.float32, device=self.device).clamp_min(1e-6)
         self.step = 0
 
     # -- z and goals ----------------------------------------------------------------------------
@@ -287,13 +303,30 @@ class HILPAgent(NamedStateMixin):
         return mix_z(gaussian, feature_z, a.mix_ratio, self.generator)
 
     def sample_goals(self, batch: Batch) -> torch.Tensor:
-        """Future state of the trajectory (``future_obs`` if the batch has it, else s') or a random state."""
+        """Per row: a random batch state (``hilp_random_goal``), one of the ``hilp_near_goal_k`` batch states
+        nearest s (``hilp_near_goal``), else the trajectory's future state (``future_obs`` if the batch has it,
+        else s')."""
+        a = self.cfg.agent
         future = getattr(batch, "future_obs", None)
-        trajectory_goal = batch.next_obs if future is None else future
+        goals = batch.next_obs if future is None else future
         b = len(batch)
         perm = torch.randperm(b, generator=self.generator, device=self.device)
-        use_random = torch.rand(b, 1, generator=self.generator, device=self.device) < self.cfg.agent.hilp_random_goal
-        return torch.where(use_random, batch.obs[perm], trajectory_goal)
+        draw = torch.rand(b, 1, generator=self.generator, device=self.device)
+        if a.hilp_near_goal > 0:
+            near = draw < a.hilp_random_goal + a.hilp_near_goal
+            goals = torch.where(near, batch.obs[self._near_rows(batch.obs)], goals)
+        return torch.where(draw < a.hilp_random_goal, batch.obs[perm], goals)
+
+    def _near_rows(self, obs: torch.Tensor) -> torch.Tensor:
+        """For each row, a uniform pick among the ``hilp_near_goal_k`` other rows nearest it in the domain's goal
+        space (the maze: position), or in the observation standardised by the data's statistics: (b,) rows."""
+        key = obs[:, self.near_goal_indices] if self.near_goal_indices is not None else obs / self.near_goal_scale
+        distance = torch.cdist(key, key)
+        distance.fill_diagonal_(float("inf"))
+        k = min(self.cfg.agent.hilp_near_goal_k, len(obs) - 1)
+        nearest = distance.topk(k, dim=1, largest=False).indices  # (b, k)
+        pick = torch.randint(k, (len(obs), 1), generator=self.generator, device=self.device)
+        return nearest.gather(1, pick).squeeze(1)
 
     # -- update ---------------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
