@@ -16,6 +16,13 @@ TINY = {"batch_size": 64, "preprocessor_hidden_dim": 32, "preprocessor_feature_d
         "b_hidden_dim": 64, "hilp_phi_hidden_dim": 64, "actor_hidden_dim": 32, "z_dim": 16, "seed": 0}
 
 
+def _cfg(**overrides):
+    cfg = config_for("hilp", "demo")
+    for key, value in {**TINY, **overrides}.items():
+        set_key(cfg, key, value)
+    return cfg
+
+
 def _hilp(obs_dim=24, action_dim=6, discrete=False, **overrides) -> HILPAgent:
     cfg = config_for("hilp", "demo")
     for key, value in {**TINY, **overrides}.items():
@@ -83,6 +90,50 @@ def test_trajectory_goals_come_from_the_batch_future_and_random_goals_from_other
     assert {tuple(g.tolist()) for g in goals} <= {tuple(o.tolist()) for o in obs}
 
 
+def _line_batch(n=64, obs_dim=4, seed=0):
+    """States on a line x = 0.01 i (goal space x, y = 0) with large random velocities, and a distinct future."""
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.zeros(n, obs_dim)
+    obs[:, 0] = 0.01 * torch.arange(n)
+    obs[:, 2:] = 10.0 * torch.randn(n, obs_dim - 2, generator=g)
+    return Batch(obs, torch.zeros(n, 2), obs + 1.0, torch.ones(n), future_obs=obs + 100.0)
+
+
+def test_near_goals_are_one_of_the_k_states_nearest_s_in_the_maze_goal_space():
+    agent = make_agent(_cfg(hilp_random_goal=0.0, hilp_near_goal=1.0, hilp_near_goal_k=2), 4, 2,
+                       domain="point_mass_maze")
+    assert agent.near_goal_indices == [0, 1]
+    batch = _line_batch()
+    picked = set()
+    for _ in range(5):
+        rows = (agent.sample_goals(batch)[:, 0] / 0.01).round().long()
+        for i, j in enumerate(rows.tolist()):
+            assert j in ({1, 2} if i == 0 else {61, 62} if i == 63 else {i - 1, i + 1}), (i, j)
+            picked.add((i, j))
+    assert len(picked) > 64  # both neighbours get picked: a uniform draw among the k nearest
+
+
+def test_without_a_goal_space_near_goals_are_nearest_in_the_standardised_observation():
+    """No domain: distances on obs / std; velocities with std 1e5 hardly count, positions (std 1) decide."""
+    stats = (torch.zeros(4), torch.tensor([1.0, 1.0, 1e5, 1e5]))
+    agent = make_agent(_cfg(hilp_random_goal=0.0, hilp_near_goal=1.0, hilp_near_goal_k=1), 4, 2, obs_stats=stats)
+    assert agent.near_goal_indices is None
+    rows = (agent.sample_goals(_line_batch())[:, 0] / 0.01).round().long()
+    assert all(j in (i - 1, i + 1) for i, j in enumerate(rows.tolist()))
+
+
+def test_goal_sources_mix_in_the_configured_shares():
+    agent = make_agent(_cfg(hilp_random_goal=0.25, hilp_near_goal=0.5), 4, 2, domain="point_mass_maze")
+    batch = _line_batch(n=2000)
+    goals = agent.sample_goals(batch)
+    trajectory = (goals == batch.future_obs).all(-1).float().mean().item()
+    assert trajectory == pytest.approx(0.25, abs=0.04)
+    from_batch = (goals[:, None, :] == batch.obs[None]).all(-1)
+    assert from_batch.any(1).float().mean().item() == pytest.approx(0.75, abs=0.04)
+    near = ((goals[:, 0] - batch.obs[:, 0]).abs() <= 0.01 * 8 + 1e-6) & from_batch.any(1)
+    assert near.float().mean().item() == pytest.approx(0.5 + 0.25 * 16 / 2000, abs=0.04)
+
+
 def test_the_trainer_draws_future_goals_only_for_hilp_with_future_trajectory_goals():
     from fbperl.train.trainer import future_goal_discount
 
@@ -95,6 +146,9 @@ def test_the_trainer_draws_future_goals_only_for_hilp_with_future_trajectory_goa
 
 @pytest.mark.parametrize("overrides, message", [
     ({"hilp_goal_discount": 1.0}, r"hilp_goal_discount=1.0 must be in \[0, 1\)"),
+    ({"hilp_near_goal": 0.75}, r"hilp_random_goal=0.375 and hilp_near_goal=0.75 are probabilities of one draw"),
+    ({"hilp_near_goal": -0.1}, "each >= 0, together at most 1"),
+    ({"hilp_near_goal_k": 0}, "hilp_near_goal_k=0 must be at least 1"),
     ({"transition_steps": 4}, "hilp_trajectory_goal=future draws goals along one-step transitions"),
     ({"hilp_planning_recursions": -1}, r"must be 0 \(off\) or positive"),
     ({"hilp_planning_recursions": 3, "hilp_planning_knns": 0}, "hilp_planning_knns=0 must be between 1"),
