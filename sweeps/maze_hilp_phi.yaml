@@ -41,4 +41,4 @@ variants:
   g999: {discount: 0.999}                                   # horizon 1000 steps: distances up to the maze's ~450 ~linear
   g995_phi256: {discount: 0.995, hilp_phi_hidden_dim: 256}
 exclude:
-  - {dataset: [d1, d2]}
+  - {variant: [phi256, g999, g995_phi256], dataset: [d1, d2]}  # the winner on d0 (g995) runs on all three

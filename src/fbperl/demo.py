@@ -1,15 +1,15 @@
 """`fbperl demo`: the whole method on a laptop CPU in minutes.
 
 collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
--> relabel the four reach tasks -> train ``fb`` on the measured CPU recipe (``--config maze-cpu-tiles``:
-``net=demo``, normalised inputs, B on the maze's position, F and the actor also on a tile coding of it,
-one F head on exact 20-step held-action transitions, acting with the network average from 8k;
-``--agent fbperl-light`` scores higher on the same recipe but takes ~24 minutes) ->
+-> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
+normalised inputs, phi's goals from the future of each transition's episode, a 200-step horizon
+(discount 0.995), reach rewards read as latent goals; docs/results/maze_recipe.md, rounds 25-27) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
-curve and pictures of the trajectories. ``--agent hilp --recipe maze-cpu-hilp`` trains HILP instead (goals
-from random starts 40-44 %, reach tasks in the start room only; round 25). docs/results/maze_recipe.md holds
-the measurements behind every setting.
+curve and pictures of the trajectories. ``--agent fb`` trains FB on its own recipe (``maze-cpu-tiles``: B on
+the maze's position, F and the actor also on a tile coding of it, one F head on exact 20-step held-action
+transitions); FB-PERL-light (``--agent fbperl-light``) scores higher than FB on that recipe but takes ~24
+minutes. docs/results/maze_recipe.md holds the measurements behind every setting.
 """
 
 from __future__ import annotations
@@ -26,7 +26,14 @@ from fbperl.rundir import EVAL_CSV, MODEL_DIR
 
 log = logging.getLogger("fbperl.demo")
 DOMAIN = "point_mass_maze"
-RECIPE = "maze-cpu-tiles"  # src/fbperl/configs/maze-cpu-tiles.yaml
+# Each agent's measured demo recipe (src/fbperl/configs/NAME.yaml); agents not listed train on FB's.
+RECIPES = {"hilp": "maze-cpu-hilp"}
+FB_RECIPE = "maze-cpu-tiles"
+
+
+def demo_recipe(agent: str) -> str:
+    """The recipe ``fbperl demo --agent AGENT`` trains on without ``--recipe``."""
+    return RECIPES.get(agent, FB_RECIPE)
 
 
 @dataclass
@@ -41,10 +48,11 @@ class DemoSettings:
     collector_options: dict = field(default_factory=lambda: {"hold": 25})
     start: str = "anywhere"
     episode_length: int = 1000
-    # fbperl-light beat fb on the demo's three datasets at this budget (maze_recipe.md, round 20), but at its
-    # ~12 updates/s here the demo takes ~24 minutes (measured), past the 15 the demo is sized for
-    agent: str = "fb"
-    recipe: str | None = RECIPE
+    # HILP on its recipe is the agent that reaches targets in three rooms within the budget (maze_recipe.md, round
+    # 27); fbperl-light beat fb on the demo's three datasets (round 20), but at its ~12 updates/s here the demo takes
+    # ~24 minutes (measured), past the 15 the demo is sized for
+    agent: str = "hilp"
+    recipe: str | None = None  # None: demo_recipe(agent)
     steps: int = 16_000  # gradient updates: 13-15 minutes in all on 2 cores (docs/results/maze_recipe.md, round 19)
     eval_every: int = 8_000
     eval_episodes: int = 10
@@ -104,7 +112,8 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data_path = _ensure_dataset(out_dir / "data" / settings.dataset_name(), settings, progress)
-    cfg = resolve_config(settings.agent, settings.recipe, settings.overrides(), domain=DOMAIN)
+    cfg = resolve_config(settings.agent, settings.recipe or demo_recipe(settings.agent), settings.overrides(),
+                         domain=DOMAIN)
     run_dir = out_dir / "run"
     result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
     dataset = Dataset.open(data_path)

@@ -35,18 +35,24 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     assert data.meta["collection"]["start"] == "anywhere" and len(data) == 2_000
     xy = np.asarray(data.observation)[:, :2]
     assert len({(bool(x > 0), bool(y > 0)) for x, y in xy}) == 4  # every room is in the data
-    arch = yaml.safe_load((out / "run" / "config.yaml").read_text())["arch"]
-    assert (arch["f_tiles"], arch["obs_norm"], arch["b_input"]) == (12, True, "goal")  # the maze-cpu-tiles recipe
-    assert yaml.safe_load((out / "run" / "config.yaml").read_text())["agent_name"] == "fb"
+    cfg = yaml.safe_load((out / "run" / "config.yaml").read_text())
+    assert cfg["agent_name"] == "hilp" and cfg["agent"]["algorithm"] == "hilp"  # HILP on the maze-cpu-hilp recipe
+    assert (cfg["agent"]["hilp_trajectory_goal"], cfg["agent"]["hilp_phi_polyak"], cfg["agent"]["hilp_reward_inference"],
+            cfg["agent"]["discount"], cfg["arch"]["obs_norm"]) == ("future", 0.05, "goal", 0.995, True)
+    from fbperl.agents import load_model
+
+    model = load_model(out / "run" / "model")
+    assert type(model).__name__ == "HILPModel" and model.reward_z_depends_on_state
+    assert (out / "goal_trajectories.png").stat().st_size > 0
     stamp = (data_dir / "meta.json").stat().st_mtime_ns
     assert main(["demo", "--quick", "--out", str(out), "--no-progress", "--steps", "30"]) == 0
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
 
 
 def test_demo_trains_another_shipped_recipe(tmp_path):
-    """`--recipe maze-cpu-20step`: the 20-step held-action recipe runs on the demo's held-action data."""
+    """`--agent fb --recipe maze-cpu-20step`: the 20-step held-action recipe runs on the demo's held-action data."""
     out = tmp_path / "demo"
-    assert main(["demo", "--quick", "--recipe", "maze-cpu-20step", "--out", str(out), "--no-progress"]) == 0
+    assert main(["demo", "--quick", "--agent", "fb", "--recipe", "maze-cpu-20step", "--out", str(out), "--no-progress"]) == 0
     agent = yaml.safe_load((out / "run" / "config.yaml").read_text())["agent"]
     assert (agent["transition_steps"], agent["discount"], agent["q_heads"], agent["acting_average_from"]) == \
         (20, 0.97, 1, 10000)
@@ -54,22 +60,24 @@ def test_demo_trains_another_shipped_recipe(tmp_path):
     assert (out / "demo_table.md").stat().st_size > 0
 
 
-def test_demo_trains_hilp_on_its_recipe(tmp_path):
-    """`--agent hilp --recipe maze-cpu-hilp`: HILP's model class is loaded for the table and the figures, with its
-    future-state goals, faster phi targets and reward tasks read as latent goals."""
+def test_demo_trains_fb_on_its_own_recipe(tmp_path):
+    """`--agent fb` without `--recipe`: FB on maze-cpu-tiles (B on the position, F and the actor on its tiles)."""
     out = tmp_path / "demo"
-    assert main(["demo", "--quick", "--agent", "hilp", "--recipe", "maze-cpu-hilp", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert main(["demo", "--quick", "--agent", "fb", "--out", str(out), "--no-progress"]) == 0
     cfg = yaml.safe_load((out / "run" / "config.yaml").read_text())
-    assert cfg["agent_name"] == "hilp" and cfg["agent"]["algorithm"] == "hilp"
-    assert (cfg["agent"]["hilp_trajectory_goal"], cfg["agent"]["hilp_phi_polyak"], cfg["agent"]["hilp_reward_inference"],
-            cfg["arch"]["obs_norm"]) == ("future", 0.05, "goal", True)
+    assert cfg["agent_name"] == "fb" and cfg["agent"]["algorithm"] == "fb"
+    assert (cfg["arch"]["f_tiles"], cfg["arch"]["obs_norm"], cfg["arch"]["b_input"]) == (12, True, "goal")
     from fbperl.agents import load_model
 
-    model = load_model(out / "run" / "model")
-    assert type(model).__name__ == "HILPModel" and model.reward_z_depends_on_state
-    for name in ("demo_table.md", "trajectories.png", "goal_trajectories.png"):
-        assert (out / name).stat().st_size > 0, name
+    assert type(load_model(out / "run" / "model")).__name__ == "FBModel"
+    assert (out / "demo_table.md").stat().st_size > 0
+
+
+def test_demo_recipes_per_agent():
+    from fbperl.demo import demo_recipe
+
+    assert demo_recipe("hilp") == "maze-cpu-hilp"
+    assert demo_recipe("fb") == demo_recipe("fbperl-light") == demo_recipe("vcfb") == "maze-cpu-tiles"
 
 
 @pytest.mark.slow

@@ -14,10 +14,11 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="gradient updates (default 16000; evaluated at half and at the end)")
     p.add_argument("--transitions", type=int, help="dataset size (default 100000)")
-    p.add_argument("--agent", help="agent to train on the recipe (default fb; fbperl-light scores higher on it but takes ~24 minutes)")
-    p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default maze-cpu-tiles; e.g. maze-cpu "
-                                    "with --steps 10000, the one-step recipe that keeps the start room; maze-cpu-hilp with "
-                                    "--agent hilp: goals from random starts 40-44 %%, reach tasks in the start room only)")
+    p.add_argument("--agent", help="agent to train (default hilp; fb trains on FB's recipe maze-cpu-tiles, as does any "
+                                   "agent without its own; fbperl-light scores higher than fb on it but takes ~24 minutes)")
+    p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default: the agent's measured recipe, "
+                                    "maze-cpu-hilp for hilp, maze-cpu-tiles for the FB family; e.g. maze-cpu with "
+                                    "--agent fb --steps 10000, the one-step recipe that keeps the start room)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", metavar="key=value",
                    help="config overrides on top of the recipe (e.g. batch_size=256)")
