@@ -25,7 +25,9 @@ to each batch: s_{t+k} of the transition's own episode, k >= 1 geometric with co
 without ``future_obs``, e.g. the tabular harness) the trajectory goal is s', the nearest future state
 (V(s, s') bootstraps from V(s', s') = 0), and temporal distances to far goals are learnt only by
 bootstrapping through V(s', g). On the maze the future goals are what lets phi span rooms within a CPU
-budget (docs/results/maze_recipe.md, round 25).
+budget (docs/results/maze_recipe.md, round 25), and a discount of 0.995 what keeps its distance from saturating
+between far rooms (round 27). fbperl adds near goals (``hilp_near_goal``, off by default): one of the
+``hilp_near_goal_k`` batch states nearest s in the domain's goal space (round 26: no gain on the maze).
 
 Reward tasks (``hilp_reward_inference``): HILP's least-squares z (``regression``), or ``goal``: the
 reward-weighted mean of phi(s') is a latent goal, acted on like a goal (``z_at``).
