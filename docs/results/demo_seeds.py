@@ -38,9 +38,9 @@ def anchors(demo_dir: Path) -> dict[str, tuple[float, float]]:
 
 def pooled_table(demo_dirs: list[Path]) -> str:
     finals, anchor_rows = [], []
-    for directory in demo_dirs:
+    for index, directory in enumerate(demo_dirs):  # by position: demo folders often share a name (".../demo")
         frame = pd.read_csv(directory / "run" / "eval.csv")
-        finals.append(frame[frame["step"] == frame["step"].max()].assign(seed=directory.name))
+        finals.append(frame[frame["step"] == frame["step"].max()].assign(seed=index))
         anchor_rows.append(anchors(directory))
     final = pd.concat(finals)
     lines = [f"| task | return, mean ± 95% CI over {len(demo_dirs)} seeds × episodes | per seed | random policy "
