@@ -59,9 +59,9 @@ from fbperl.agents.persistence import NamedStateMixin
 from fbperl.agents.training import frozen_copy, make_optimizer, transition_discount
 from fbperl.batch import Batch
 from fbperl.config import Config
-from fbperl.errors import FbperlError
-from fbperl.model import (FBModel, ModelSpec, as_tensor, build_actor, build_forward, every_action, mix_z,
-                          sample_gaussian_z)
+from fbperl.errors import ConfigError, FbperlError
+from fbperl.model import (FBModel, ModelSpec, as_tensor, build_actor, build_forward, every_action, goal_space_indices,
+                          mix_z, sample_gaussian_z)
 from fbperl.nets.init import init_weights
 from fbperl.nets.inputs import set_input_statistics, with_input, with_tiles
 from fbperl.nets.mlp import mlp, project_to_sphere
@@ -244,15 +244,10 @@ class HILPModel(FBModel):
 
 def near_goal_indices(domain: str | None, obs_dim: int) -> list[int] | None:
     """The observation indices near goals are found in: the domain's goal space, None (all) without one."""
-    from fbperl.envs.domains import domain_spec
-
-    if domain is None:
-        return None
     try:
-        spec = domain_spec(domain)
-    except FbperlError:
-        return None  # a user's environment without a registered domain
-    return list(spec.goal_indices) if spec.goal_indices is not None and spec.obs_dim == obs_dim else None
+        return goal_space_indices(domain, obs_dim, "hilp_near_goal", "")
+    except ConfigError:  # no domain, an unregistered one, or one without a goal space: the whole observation
+        return None
 
 
 class HILPAgent(NamedStateMixin):
