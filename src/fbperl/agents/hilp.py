@@ -242,6 +242,11 @@ class HILPModel(FBModel):
         return ModelSpec.from_dict({**data, "arch": arch})
 
 
+def _split(stacked: torch.Tensor, parts: int) -> tuple[torch.Tensor, ...]:
+    """The equal row blocks of a network's output over stacked inputs (one forward instead of ``parts``)."""
+    return stacked.chunk(parts)
+
+
 def near_goal_indices(domain: str | None, obs_dim: int) -> list[int] | None:
     """The observation indices near goals are found in: the domain's goal space, None (all) without one."""
     try:
@@ -286,15 +291,16 @@ class HILPAgent(NamedStateMixin):
         self.step = 0
 
     # -- z and goals ----------------------------------------------------------------------------
-    def sample_z(self, batch: Batch) -> torch.Tensor:
-        """Gaussian z, or the whitened phi(s') - phi(s) of a random batch transition (HILP's z mixing)."""
-        b, a = len(batch), self.cfg.agent
+    def sample_z(self, phi_diff: torch.Tensor) -> torch.Tensor:
+        """Gaussian z, or the whitened phi(s') - phi(s) of a random batch transition (HILP's z mixing);
+        ``phi_diff`` = phi(s') - phi(s) of the batch, (b, d)."""
+        b, a = phi_diff.shape[0], self.cfg.agent
         gaussian = sample_gaussian_z(b, a.z_dim, self.generator, self.device)
         if a.mix_ratio == 0:
             return gaussian
         perm = torch.randperm(b, generator=self.generator, device=self.device)
         with torch.no_grad():
-            diff = self.model.phi(batch.next_obs[perm]) - self.model.phi(batch.obs[perm])
+            diff = phi_diff[perm]
             inv_cov = torch.linalg.pinv(diff.T @ diff / b)
             feature_z = project_to_sphere(diff @ inv_cov)
         return mix_z(gaussian, feature_z, a.mix_ratio, self.generator)
@@ -328,8 +334,11 @@ class HILPAgent(NamedStateMixin):
     # -- update ---------------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One update of the critic, phi and the actor; returns named scalar metrics (device tensors)."""
-        z = self.sample_z(batch)
-        metrics = self._update_critic(batch, z)
+        with torch.no_grad():  # phi(s') - phi(s) before phi's step, shared by z mixing and the intrinsic reward
+            phi_obs, phi_next = _split(self.model.phi(torch.cat([batch.obs, batch.next_obs])), 2)
+            phi_diff = phi_next - phi_obs
+        z = self.sample_z(phi_diff)
+        metrics = self._update_critic(batch, z, phi_diff)
         metrics.update(self._update_phi(batch))
         if self.model.actor is not None:
             metrics.update(self._update_actor(batch.obs, z))
@@ -343,14 +352,15 @@ class HILPAgent(NamedStateMixin):
         goals = self.sample_goals(batch)
         reached = ((batch.obs - goals).norm(dim=-1) < GOAL_REACHED_EPS).float()
         reward, mask = reached - 1.0, 1.0 - reached
-        with torch.no_grad():
-            targets = (self.target_phi1, self.target_phi2)
-            phi_goal = [net(goals) for net in targets]
-            next_v = [hilbert_value(net(batch.next_obs), g) for net, g in zip(targets, phi_goal)]
-            v_target = [hilbert_value(net(batch.obs), g) for net, g in zip(targets, phi_goal)]
+        with torch.no_grad():  # one forward per network over the stacked goals, s' and s
+            stacked = torch.cat([goals, batch.next_obs, batch.obs])
+            target_phi = [_split(net(stacked), 3) for net in (self.target_phi1, self.target_phi2)]
+            next_v = [hilbert_value(phi_next, phi_goal) for phi_goal, phi_next, _ in target_phi]
+            v_target = [hilbert_value(phi_obs, phi_goal) for phi_goal, _, phi_obs in target_phi]
             advantage = reward + gamma * mask * torch.minimum(*next_v) - 0.5 * (v_target[0] + v_target[1])
             q = [reward + gamma * mask * v for v in next_v]
-        v = [hilbert_value(net(batch.obs), net(goals)) for net in (self.model.phi, self.phi2)]
+        online = torch.cat([batch.obs, goals])
+        v = [hilbert_value(*_split(net(online), 2)) for net in (self.model.phi, self.phi2)]
         loss = sum(hilbert_value_loss(advantage, qi - vi, self.cfg.agent.expectile) for qi, vi in zip(q, v))
         self.phi_optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -376,9 +386,8 @@ class HILPAgent(NamedStateMixin):
         head = (f * z).sum(-1).argmin(0)  # (b,)
         return f[head, torch.arange(f.shape[1], device=self.device)]
 
-    def _update_critic(self, batch: Batch, z: torch.Tensor) -> dict[str, torch.Tensor]:
+    def _update_critic(self, batch: Batch, z: torch.Tensor, phi_diff: torch.Tensor) -> dict[str, torch.Tensor]:
         with torch.no_grad():
-            phi_diff = self.model.phi(batch.next_obs) - self.model.phi(batch.obs)
             discount = transition_discount(batch, self.cfg.agent.discount, self.device)
             target_f = phi_diff + discount[:, None] * self._target_forward(batch.next_obs, z)
             reward = (phi_diff * z).sum(-1)
@@ -395,7 +404,7 @@ class HILPAgent(NamedStateMixin):
         q = (self.model.forward_map(obs, self.model.actor(obs, z), z) * z).sum(-1).min(0).values
         loss = losses.actor_loss(q)
         self.actor_optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.backward(inputs=list(self.model.actor.parameters()))  # F's weight gradients are not needed
         self.actor_optimizer.step()
         return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
 
