@@ -5,7 +5,8 @@
 # of goals where model seed 0 scored 58 %, and the demo's seed 1 (data and model seed 1) 40 %. This round: are the
 # weak pairs short of updates? Evaluations at 8k, 16k and 24k; lr schedule off, so the 16k point is a 16k run's end.
 # Second lever, within the demo's 16k updates: three times the data (300k transitions, the same collector), on the
-# two weak pairs.
+# two weak pairs. Third: phi's future goals with the value's own horizon (hilp_goal_discount 0.995 instead of 0.99),
+# on the weakest pair.
 name: maze_hilp_long
 description: maze recipe round 29 - HILP at discount 0.995 for 24k updates, and on 300k transitions, the weak seed pairs
 agents: [hilp]
@@ -45,9 +46,12 @@ overrides:
 variants:
   u24k: {}
   data300k: {steps: 16000}
+  goal995: {steps: 16000, hilp_goal_discount: 0.995}
 exclude:
   - {variant: [u24k], dataset: [d2, d0L, d1L]}
   - {variant: [u24k], seed: [2]}
   - {variant: [u24k], seed: [0]}  # d0 seed 0 was stopped at 5k: 58 % at 16k already (round 27)
   - {variant: [data300k], dataset: [d0, d1, d2]}
   - {variant: [data300k], seed: [0, 2]}
+  - {variant: [goal995], dataset: [d0, d2, d0L, d1L]}
+  - {variant: [goal995], seed: [0, 2]}

@@ -26,14 +26,23 @@ from fbperl.rundir import EVAL_CSV, MODEL_DIR
 
 log = logging.getLogger("fbperl.demo")
 DOMAIN = "point_mass_maze"
-# Each agent's measured demo recipe (src/fbperl/configs/NAME.yaml); agents not listed train on FB's.
+# Each agent's measured demo recipe (src/fbperl/configs/NAME.yaml) and its updates; agents not listed train on FB's.
 RECIPES = {"hilp": "maze-cpu-hilp"}
 FB_RECIPE = "maze-cpu-tiles"
+# HILP: 24k updates keep the far rooms that 16k reach in some seeds only (maze_recipe.md, rounds 29-30), ~13 minutes
+# on an idle 2-core machine; FB's tile recipe was measured at 16k (round 19)
+STEPS = {"hilp": 24_000}
+FB_STEPS = 16_000
 
 
 def demo_recipe(agent: str) -> str:
     """The recipe ``fbperl demo --agent AGENT`` trains on without ``--recipe``."""
     return RECIPES.get(agent, FB_RECIPE)
+
+
+def demo_steps(agent: str) -> int:
+    """The gradient updates ``fbperl demo --agent AGENT`` trains for without ``--steps``."""
+    return STEPS.get(agent, FB_STEPS)
 
 
 @dataclass
@@ -53,19 +62,26 @@ class DemoSettings:
     # ~24 minutes (measured), past the 15 the demo is sized for
     agent: str = "hilp"
     recipe: str | None = None  # None: demo_recipe(agent)
-    steps: int = 16_000  # gradient updates: 13-15 minutes in all on 2 cores (docs/results/maze_recipe.md, round 19)
-    eval_every: int = 8_000
+    steps: int | None = None  # gradient updates; None: demo_steps(agent)
+    eval_every: int | None = None  # None: at half the updates and at the end
     eval_episodes: int = 10
     trajectories_per_task: int = 3  # episodes drawn per task in the trajectory figures
     z_states: int = 10_000  # labelled states of reward z inference
     seed: int = 0
     extra_overrides: list[str] = field(default_factory=list)
 
+    def updates(self) -> int:
+        return self.steps if self.steps is not None else demo_steps(self.agent)
+
+    def evaluation_period(self) -> int:
+        return self.eval_every if self.eval_every is not None else max(1, self.updates() // 2)
+
     def overrides(self) -> list[str]:
-        return [f"seed={self.seed}", f"steps={self.steps}", f"eval_every={self.eval_every}",
-                f"eval_episodes={self.eval_episodes}", f"checkpoint_every={self.eval_every}",
-                f"log_every={min(100, self.eval_every)}", f"z_inference_states={self.z_states}",
-                f"scheduler_period={self.steps}", "device=cpu", *self.extra_overrides]
+        steps, every = self.updates(), self.evaluation_period()
+        return [f"seed={self.seed}", f"steps={steps}", f"eval_every={every}",
+                f"eval_episodes={self.eval_episodes}", f"checkpoint_every={every}",
+                f"log_every={min(100, every)}", f"z_inference_states={self.z_states}",
+                f"scheduler_period={steps}", "device=cpu", *self.extra_overrides]
 
     def dataset_name(self) -> str:
         options = "".join(f"-{k}{v}" for k, v in sorted(self.collector_options.items()))
