@@ -3,12 +3,12 @@
 collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
 -> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
 normalised inputs, phi's goals from the future of each transition's episode, a 200-step horizon
-(discount 0.995), reach rewards read as latent goals; docs/results/maze_recipe.md, rounds 25-27) ->
+(discount 0.995), reach rewards read as latent goals, 24k updates; docs/results/maze_recipe.md, rounds 25-30) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
 random starts), against a uniform random policy and a map-aware controller -> a table, a learning
 curve and pictures of the trajectories. ``--agent fb`` trains FB on its own recipe (``maze-cpu-tiles``: B on
 the maze's position, F and the actor also on a tile coding of it, one F head on exact 20-step held-action
-transitions); FB-PERL-light (``--agent fbperl-light``) scores higher than FB on that recipe but takes ~24
+transitions, 16k updates); FB-PERL-light (``--agent fbperl-light``) scores higher than FB on that recipe but takes ~24
 minutes. docs/results/maze_recipe.md holds the measurements behind every setting.
 """
 
@@ -29,8 +29,8 @@ DOMAIN = "point_mass_maze"
 # Each agent's measured demo recipe (src/fbperl/configs/NAME.yaml) and its updates; agents not listed train on FB's.
 RECIPES = {"hilp": "maze-cpu-hilp"}
 FB_RECIPE = "maze-cpu-tiles"
-# HILP: 24k updates keep the far rooms that 16k reach in some seeds only (maze_recipe.md, rounds 29-30), ~13 minutes
-# on an idle 2-core machine; FB's tile recipe was measured at 16k (round 19)
+# HILP: 24k updates keep the far rooms that 16k reach in one seed of three (maze_recipe.md, round 30), 14.5-15.2
+# minutes on the 2-core development VM; FB's tile recipe was measured at 16k (round 19)
 STEPS = {"hilp": 24_000}
 FB_STEPS = 16_000
 

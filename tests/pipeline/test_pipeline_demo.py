@@ -80,6 +80,20 @@ def test_demo_recipes_per_agent():
     assert demo_recipe("fb") == demo_recipe("fbperl-light") == demo_recipe("vcfb") == "maze-cpu-tiles"
 
 
+def test_demo_updates_per_agent_and_evaluation_at_half():
+    from fbperl.demo import DemoSettings, demo_steps
+
+    assert demo_steps("hilp") == 24_000
+    assert demo_steps("fb") == demo_steps("fbperl-light") == 16_000
+    keys = dict(o.split("=", 1) for o in DemoSettings().overrides())
+    assert (keys["steps"], keys["eval_every"], keys["checkpoint_every"], keys["scheduler_period"]) == \
+        ("24000", "12000", "12000", "24000")
+    keys = dict(o.split("=", 1) for o in DemoSettings(agent="fb").overrides())
+    assert (keys["steps"], keys["eval_every"]) == ("16000", "8000")
+    keys = dict(o.split("=", 1) for o in DemoSettings(steps=1000, eval_every=300).overrides())
+    assert (keys["steps"], keys["eval_every"]) == ("1000", "300")
+
+
 @pytest.mark.slow
 def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
     """HILP on `maze-cpu-hilp` (docs/results/maze_recipe.md, rounds 25-27), on the demo's data, for 8000 updates:
@@ -107,11 +121,11 @@ def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
 
 @pytest.mark.slow
 def test_the_demo_reaches_far_rooms_with_seed_0(tmp_path):
-    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 16k updates, ~13 minutes), against the learning
+    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 24k updates, ~13 minutes), against the learning
     issue's required bar: three of the four reach tasks above the random policy with the 95% CI clear of it, half the
     controller on top-left and on another room, and half the goals reached from random starts. Measured from a
-    fresh clone (README, docs/results/maze_recipe.md round 27): 773.9 ± 8.5 / 531.1 ± 13.8 / 782.7 ± 15.2 / 0
-    against the controller's 948 / 799 / 802 / 666 and random 0; goals from random starts 53 %."""
+    fresh clone (README, docs/results/maze_recipe.md round 30): 756.8 ± 8.5 / 647.7 ± 10.9 / 642.9 ± 18.8 / 0
+    against the controller's 948 / 799 / 802 / 666 and random 0; goals from random starts 57 %."""
     from fbperl.demo import DemoSettings, run_demo
 
     result = run_demo(tmp_path / "demo", DemoSettings(seed=0), progress=False)

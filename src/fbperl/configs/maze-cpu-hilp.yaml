@@ -2,7 +2,7 @@
 # phi with V(s, g) = -||phi(s) - phi(g)|| as a temporal distance, then acts along phi(g) - phi(s), recomputed at
 # every state.
 #      fbperl demo                       (= fbperl demo --agent hilp --recipe maze-cpu-hilp)
-# Use: fbperl train --agent hilp --data DATASET --out RUN --config maze-cpu-hilp steps=16000
+# Use: fbperl train --agent hilp --data DATASET --out RUN --config maze-cpu-hilp steps=24000
 # On top of HILP's preset and the maze's domain defaults (z_dim 100); one-step transitions of any maze data (the
 # demo's: random actions held 25 steps, from rest anywhere, 1000-step episodes).
 net: demo
