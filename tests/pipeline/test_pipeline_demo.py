@@ -121,7 +121,7 @@ def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
 
 @pytest.mark.slow
 def test_the_demo_reaches_far_rooms_with_seed_0(tmp_path):
-    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 24k updates, ~13 minutes), against the learning
+    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 24k updates, ~15 minutes), against the learning
     issue's required bar: three of the four reach tasks above the random policy with the 95% CI clear of it, half the
     controller on top-left and on another room, and half the goals reached from random starts. Measured from a
     fresh clone (README, docs/results/maze_recipe.md round 30): 756.8 ± 8.5 / 647.7 ± 10.9 / 642.9 ± 18.8 / 0

@@ -242,11 +242,6 @@ class HILPModel(FBModel):
         return ModelSpec.from_dict({**data, "arch": arch})
 
 
-def _split(stacked: torch.Tensor, parts: int) -> tuple[torch.Tensor, ...]:
-    """The equal row blocks of a network's output over stacked inputs (one forward instead of ``parts``)."""
-    return stacked.chunk(parts)
-
-
 def near_goal_indices(domain: str | None, obs_dim: int) -> list[int] | None:
     """The observation indices near goals are found in: the domain's goal space, None (all) without one."""
     try:
@@ -335,7 +330,7 @@ class HILPAgent(NamedStateMixin):
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One update of the critic, phi and the actor; returns named scalar metrics (device tensors)."""
         with torch.no_grad():  # phi(s') - phi(s) before phi's step, shared by z mixing and the intrinsic reward
-            phi_obs, phi_next = _split(self.model.phi(torch.cat([batch.obs, batch.next_obs])), 2)
+            phi_obs, phi_next = self.model.phi(torch.cat([batch.obs, batch.next_obs])).chunk(2)
             phi_diff = phi_next - phi_obs
         z = self.sample_z(phi_diff)
         metrics = self._update_critic(batch, z, phi_diff)
@@ -354,13 +349,13 @@ class HILPAgent(NamedStateMixin):
         reward, mask = reached - 1.0, 1.0 - reached
         with torch.no_grad():  # one forward per network over the stacked goals, s' and s
             stacked = torch.cat([goals, batch.next_obs, batch.obs])
-            target_phi = [_split(net(stacked), 3) for net in (self.target_phi1, self.target_phi2)]
+            target_phi = [net(stacked).chunk(3) for net in (self.target_phi1, self.target_phi2)]
             next_v = [hilbert_value(phi_next, phi_goal) for phi_goal, phi_next, _ in target_phi]
             v_target = [hilbert_value(phi_obs, phi_goal) for phi_goal, _, phi_obs in target_phi]
             advantage = reward + gamma * mask * torch.minimum(*next_v) - 0.5 * (v_target[0] + v_target[1])
             q = [reward + gamma * mask * v for v in next_v]
         online = torch.cat([batch.obs, goals])
-        v = [hilbert_value(*_split(net(online), 2)) for net in (self.model.phi, self.phi2)]
+        v = [hilbert_value(*net(online).chunk(2)) for net in (self.model.phi, self.phi2)]
         loss = sum(hilbert_value_loss(advantage, qi - vi, self.cfg.agent.expectile) for qi, vi in zip(q, v))
         self.phi_optimizer.zero_grad(set_to_none=True)
         loss.backward()

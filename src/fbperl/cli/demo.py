@@ -12,8 +12,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="fbperl-demo", help="output folder (default ./fbperl-demo; a rerun reuses its dataset)")
     p.add_argument("--quick", action="store_true", help="a 1-minute smoke version (tiny data, few updates)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, help="gradient updates (default 24000 for hilp, 16000 for the FB family; evaluated at half "
-                                            "and at the end)")
+    p.add_argument("--steps", type=int, help="gradient updates (default 24000 for hilp, 16000 for the FB family; "
+                                            "evaluated at half and at the end)")
     p.add_argument("--transitions", type=int, help="dataset size (default 100000)")
     p.add_argument("--agent", help="agent to train (default hilp; fb trains on FB's recipe maze-cpu-tiles, as does any "
                                    "agent without its own; fbperl-light scores higher than fb on it but takes ~24 minutes)")
