@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     settings = QUICK if args.quick else DemoSettings()
     changes = {"seed": args.seed}
     if args.steps:
-        changes.update(steps=args.steps, eval_every=max(1, args.steps // 2))
+        changes.update(steps=args.steps, eval_every=None)  # evaluated at half the updates and at the end
     if args.transitions:
         changes["transitions"] = args.transitions
     if args.agent:
