@@ -168,6 +168,8 @@ class TrainConfig:
     # maze goals: from the task's top-left start (goal:NAME), from random free positions (goal_anywhere:NAME), or both
     eval_goal_starts: Literal["default", "anywhere", "both"] = "both"
     eval_workers: int = 0  # 0: evaluation envs in-process; >0: subprocess pool
+    # evaluations before the last in a helper process on the CPU while training goes on (fbperl.train.background)
+    eval_background: bool = False
     z_inference_states: int = 10_000
     checkpoint_every: int = 100_000
     keep_checkpoints: int = 2

@@ -81,7 +81,9 @@ class DemoSettings:
         return [f"seed={self.seed}", f"steps={steps}", f"eval_every={every}",
                 f"eval_episodes={self.eval_episodes}", f"checkpoint_every={every}",
                 f"log_every={min(100, every)}", f"z_inference_states={self.z_states}",
-                f"scheduler_period={steps}", "device=cpu", *self.extra_overrides]
+                f"scheduler_period={steps}", "device=cpu",
+                "eval_background=true",  # the half-way evaluation on the core a 1-thread training leaves idle
+                *self.extra_overrides]
 
     def dataset_name(self) -> str:
         options = "".join(f"-{k}{v}" for k, v in sorted(self.collector_options.items()))

@@ -88,6 +88,7 @@ def test_demo_updates_per_agent_and_evaluation_at_half():
     keys = dict(o.split("=", 1) for o in DemoSettings().overrides())
     assert (keys["steps"], keys["eval_every"], keys["checkpoint_every"], keys["scheduler_period"]) == \
         ("24000", "12000", "12000", "24000")
+    assert keys["eval_background"] == "true"  # the half-way evaluation beside training
     keys = dict(o.split("=", 1) for o in DemoSettings(agent="fb").overrides())
     assert (keys["steps"], keys["eval_every"]) == ("16000", "8000")
     keys = dict(o.split("=", 1) for o in DemoSettings(steps=1000, eval_every=300).overrides())

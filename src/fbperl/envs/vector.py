@@ -11,90 +11,23 @@ a worker whose parent dies sees its socket close and exits.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
-import socket
-import subprocess
-import sys
 import weakref
-from multiprocessing.connection import Connection
-from pathlib import Path
 
 import numpy as np
 
+from fbperl.child import Child, shutdown, start_child
 from fbperl.envs.domains import domain_spec, resolve_task
 from fbperl.errors import EnvironmentError_, FbperlError
 
-_JOIN_TIMEOUT_S = 5.0
 
-
-class _Worker:
-    """One worker process (a subprocess.Popen or a multiprocessing.Process) and its connection."""
-
-    def __init__(self, process, conn: Connection):
-        self.process, self.conn = process, conn
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
-
-    @property
-    def exitcode(self) -> int | None:
-        return self.process.poll() if isinstance(self.process, subprocess.Popen) else self.process.exitcode
-
-    def is_alive(self) -> bool:
-        return self.exitcode is None
-
-    def join(self, timeout: float | None = None) -> None:
-        if isinstance(self.process, subprocess.Popen):
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                pass
-        else:
-            self.process.join(timeout)
-
-    def kill(self) -> None:
-        self.process.kill()
-
-
-def _start_worker(domain: str, task: str, seeds: list[int]) -> _Worker:
+def _start_worker(domain: str, task: str, seeds: list[int]) -> Child:
     """Start a worker serving `seeds`; on POSIX a fresh interpreter that imports only fbperl.envs."""
-    if os.name != "posix":
-        # no fd passing: spawn (which re-imports the caller's main module, guarded by __main__)
-        from fbperl.envs.worker import serve
+    from fbperl.envs.worker import serve
 
-        context = mp.get_context("spawn")
-        parent_conn, child_conn = context.Pipe()
-        process = context.Process(target=serve, args=(child_conn,), daemon=True)
-        process.start()
-        child_conn.close()
-    else:
-        parent_sock, child_sock = socket.socketpair()
-        package_root = str(Path(__file__).resolve().parents[2])  # .../src, so fbperl imports as here
-        environment = dict(os.environ, OMP_NUM_THREADS="1",  # MuJoCo is single-threaded
-                           PYTHONPATH=os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")])))
-        with child_sock:
-            process = subprocess.Popen([sys.executable, "-m", "fbperl.envs.worker", str(child_sock.fileno())],
-                                       pass_fds=[child_sock.fileno()], env=environment, stdin=subprocess.DEVNULL)
-        parent_conn = Connection(parent_sock.detach())
-    parent_conn.send(("init", (domain, task, seeds)))
-    return _Worker(process, parent_conn)
-
-
-def _shutdown(workers: list[_Worker]) -> None:
-    """Ask workers to stop, then join; kill any that do not stop in time."""
-    for worker in workers:
-        try:
-            worker.conn.send(("close", None))
-        except (BrokenPipeError, OSError):
-            pass
-    for worker in workers:
-        worker.join(_JOIN_TIMEOUT_S)
-        if worker.is_alive():
-            worker.kill()
-            worker.join()
-        worker.conn.close()
+    worker = start_child("fbperl.envs.worker", serve, threads=1)  # MuJoCo is single-threaded
+    worker.conn.send(("init", (domain, task, seeds)))
+    return worker
 
 
 class VectorEnv:
@@ -120,10 +53,10 @@ class VectorEnv:
         seeds = [seed + i for i in range(num_envs)]
         self._closed = False
         self._local_envs = []
-        self._workers: list[_Worker] = []
+        self._workers: list[Child] = []
         # Runs on close(), on garbage collection and at interpreter exit, whichever is first;
         # it holds the worker list, not self, so it never keeps the VectorEnv alive.
-        self._finalizer = weakref.finalize(self, _shutdown, self._workers)
+        self._finalizer = weakref.finalize(self, shutdown, self._workers)
         if self.num_workers == 0:
             from fbperl.envs.dmc import make_env
 

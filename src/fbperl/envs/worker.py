@@ -66,11 +66,7 @@ def _handle(envs: list, command: str, payload):
     raise ValueError(f"unknown VectorEnv command {command!r}")
 
 
-def main(argv: list[str]) -> None:
-    from multiprocessing.connection import Connection
-
-    serve(Connection(int(argv[1])))
-
-
 if __name__ == "__main__":
-    main(sys.argv)
+    from fbperl.child import serve_from_argv
+
+    serve_from_argv(serve, sys.argv)

@@ -100,8 +100,8 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
 
 # Loop settings that may differ between config.yaml and the checkpoint being resumed: they change
 # when and how often things happen, not what the saved state is. Anything else is refused.
-RESUMABLE_CHANGES = {"steps", "log_every", "eval_every", "eval_episodes", "eval_workers", "checkpoint_every",
-                     "keep_checkpoints", "device", "threads", "stop_on_blowup", "blowup_factor"}
+RESUMABLE_CHANGES = {"steps", "log_every", "eval_every", "eval_episodes", "eval_workers", "eval_background",
+                     "checkpoint_every", "keep_checkpoints", "device", "threads", "stop_on_blowup", "blowup_factor"}
 
 
 def _require_wandb(project: str | None) -> None:

@@ -6,6 +6,7 @@ the device between log steps (one host sync every ``log_every`` updates).
 
 from __future__ import annotations
 
+import copy
 import logging
 import signal
 import time
@@ -80,6 +81,15 @@ class Trainer:
             self.agent.model.set_planning_states(planning_states(self.dataset, self.agent.model.spec.planning_states,
                                                                  t.seed))
         self.eval_tasks = eval_tasks_for(self.dataset, self.domain) if t.eval_episodes > 0 else []
+        self.background = None  # eval_background: the helper process evaluating beside training
+        if t.eval_background and self.eval_tasks:
+            from fbperl.train.background import BackgroundEvaluator
+
+            self.background = BackgroundEvaluator(dataset.path, subset=t.dataset_subset, seed=t.seed,
+                                                  threads=torch.get_num_threads(),
+                                                  evaluate_kwargs=self._evaluation_kwargs())
+        self._in_flight_payload: dict | None = None  # the state at the step the helper is evaluating
+        self._redo_payload: dict | None = None  # restored: a background evaluation a stop left unrecorded
         self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
         self.metrics_log = rundir.metrics_log(self.run_dir)
         self.eval_log = rundir.eval_log(self.run_dir)
@@ -100,7 +110,17 @@ class Trainer:
                 "rng": ckpt.rng_state(), "guard": self.guard.state_dict(), "best_score": self.best_score,
                 "blowups": self.blowups, "acc": {k: v.cpu() for k, v in self._acc.items()},
                 "acc_count": self._acc_count, "last_scores": self.last_scores, "config": self.cfg.to_dict(),
-                "eval_pending": self._eval_pending}
+                "eval_pending": self._eval_pending or self._evaluating_here(), "background_eval": self._unrecorded()}
+
+    def _evaluating_here(self) -> bool:
+        """The helper is evaluating this very step: a resume from here redoes it like a dropped one."""
+        return self.background is not None and self.background.in_flight == self.step
+
+    def _unrecorded(self) -> dict | None:
+        """The state of an earlier step whose background evaluation is not recorded yet (a resume redoes it)."""
+        if self.background is None or self.background.in_flight in (None, self.step):
+            return self._redo_payload
+        return self._in_flight_payload
 
     def restore(self, payload: dict) -> None:
         self.step = payload["step"]
@@ -113,8 +133,12 @@ class Trainer:
         self._acc_count = payload["acc_count"]
         self.last_scores = payload.get("last_scores", {})
         self._eval_pending = bool(payload.get("eval_pending", False))
+        self._redo_payload = payload.get("background_eval")
         self.metrics_log.truncate_after(self.step)
-        self.eval_log.truncate_after(self.step - 1 if self._eval_pending else self.step)
+        if self._redo_payload is not None:  # evaluations are recorded in step order: none after it is
+            self.eval_log.truncate_after(self._redo_payload["step"] - 1)
+        else:
+            self.eval_log.truncate_after(self.step - 1 if self._eval_pending else self.step)
 
     # -- loop --------------------------------------------------------------------------------
     def run(self) -> TrainResult:
@@ -125,6 +149,8 @@ class Trainer:
         # SIGINT/SIGTERM: finish the update in flight (an evaluation is dropped and redone), checkpoint, stop
         with stop_requests("the update in flight, with a checkpoint") as stop:
             try:
+                if self._redo_payload is not None:  # resumed with an earlier step's evaluation unrecorded
+                    self._redo_evaluation(bar, stop)
                 if self._eval_pending:  # resumed from a stop during this step's evaluation
                     self._after_update(bar, stop)
                 while self.step < t.steps:
@@ -142,6 +168,8 @@ class Trainer:
             finally:
                 bar.close()
                 self.sinks.close()
+                if self.background is not None:
+                    self.background.close()
             self.agent.acting_model.save(rundir.model_dir(self.run_dir))
             rundir.update_run_json(self.run_dir, status="finished", steps_done=self.step, final_scores=self.last_scores)
         return TrainResult(self.run_dir, "finished", self.step, self.last_scores, self.blowups)
@@ -149,15 +177,22 @@ class Trainer:
     def _after_update(self, bar, stop) -> None:
         """The scheduled evaluation and checkpoint of this step, then a stop if a signal asked for one."""
         t = self.cfg.train
+        if self.background is not None and self.background.ready():
+            self._collect_background(stop)
         if self.eval_tasks and (self.step % t.eval_every == 0 or self.step == t.steps):
-            self._eval_pending = True
-            try:
-                with stop.raising():  # rollouts can take minutes: a signal drops them, resume redoes them
-                    rollouts = self._rollouts(bar)
-            except StopNow as exc:
-                self._stop(exc.signum)  # checkpoints this step with its evaluation marked pending
-            self._eval_pending = False
-            self._record_evaluation(rollouts)
+            self._collect_background(stop)  # one evaluation at a time, recorded in step order
+            if self.background is not None and self.step < t.steps:
+                self._in_flight_payload = copy.deepcopy(self.payload())
+                self.background.submit(self.step, self.agent.acting_model)
+            else:
+                self._eval_pending = True
+                try:
+                    with stop.raising():  # rollouts can take minutes: a signal drops them, resume redoes them
+                        rollouts = self._rollouts(bar)
+                except StopNow as exc:
+                    self._stop(exc.signum)  # checkpoints this step with its evaluation marked pending
+                self._eval_pending = False
+                self._record_evaluation(rollouts)
         if self.step % t.checkpoint_every == 0 or self.step == t.steps:
             self._checkpoint()
         if stop.requested and self.step < t.steps:
@@ -227,23 +262,63 @@ class Trainer:
         rundir.update_run_json(self.run_dir, status="diverged", failure=message)
         raise DivergenceError(message)
 
-    def _rollouts(self, bar) -> dict:
+    def _evaluation_kwargs(self) -> dict:
         t = self.cfg.train
-        bar.set_postfix_str("evaluating", refresh=True)
-        return evaluate(self.agent.acting_model, self.dataset, self.domain, tasks=self.eval_tasks,
-                        episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
-                        goals=evaluates_goals(self.domain), workers=t.eval_workers,
-                        goal_starts=goal_starts(t.eval_goal_starts))
+        return dict(tasks=self.eval_tasks, episodes=t.eval_episodes, seed=t.seed, z_states=t.z_inference_states,
+                    goals=evaluates_goals(self.domain), workers=t.eval_workers,
+                    goal_starts=goal_starts(t.eval_goal_starts))
 
-    def _record_evaluation(self, rollouts: dict) -> None:
-        """eval.csv rows, scalars and best.pt of this step's evaluation."""
-        for row in rundir.eval_rows(self.step, rollouts):
+    def _rollouts(self, bar) -> dict:
+        bar.set_postfix_str("evaluating", refresh=True)
+        return evaluate(self.agent.acting_model, self.dataset, self.domain, **self._evaluation_kwargs())
+
+    def _collect_background(self, stop) -> None:
+        """Record the helper's evaluation in flight, waiting for it; a signal while waiting stops the run
+        (its checkpoint keeps that step's state, so the resume redoes the evaluation)."""
+        if self.background is None or self.background.in_flight is None:
+            return
+        try:
+            with stop.raising():
+                step, rollouts = self.background.result()
+        except StopNow as exc:
+            self._stop(exc.signum)
+        payload, self._in_flight_payload = self._in_flight_payload, None
+        self._redo_payload = None
+        self._record_evaluation(rollouts, step, payload)
+
+    def _redo_evaluation(self, bar, stop) -> None:
+        """After a resume: evaluate the earlier step a stop left unrecorded, from its saved state."""
+        payload = self._redo_payload
+        now = copy.deepcopy(self.agent.state_dict())
+        self.agent.load_state_dict(payload["agent"])
+        try:
+            if self.background is not None:
+                self._in_flight_payload = payload
+                self.background.submit(payload["step"], self.agent.acting_model)
+                return
+            try:
+                with stop.raising():
+                    rollouts = self._rollouts(bar)
+            except StopNow as exc:
+                self.agent.load_state_dict(now)
+                self._stop(exc.signum)  # the checkpoint keeps the unrecorded step's state
+            self._redo_payload = None
+            self._record_evaluation(rollouts, payload["step"], payload)
+        finally:
+            self.agent.load_state_dict(now)
+
+    def _record_evaluation(self, rollouts: dict, step: int | None = None, payload: dict | None = None) -> None:
+        """eval.csv rows, scalars and best.pt of the evaluation of ``step`` (this one by default), whose
+        state is ``payload`` (the current one by default)."""
+        step = self.step if step is None else step
+        for row in rundir.eval_rows(step, rollouts):
             self.eval_log.write(row)
         self.last_scores = summarise(rollouts)
-        self.sinks.scalars(self.step, self.last_scores, prefix="eval")
+        self.sinks.scalars(step, self.last_scores, prefix="eval")
         reward_scores = [v for k, v in self.last_scores.items() if not is_goal_task(k)]
         score = float(np.mean(reward_scores)) if reward_scores else -np.inf
         if score > self.best_score:
             self.best_score = score
-            ckpt.save_best(self.run_dir, self.payload())
-        log.debug("eval at %d: %s", self.step, self.last_scores)
+            state = self.payload() if payload is None else dict(payload, best_score=score, last_scores=self.last_scores)
+            ckpt.save_best(self.run_dir, state)
+        log.debug("eval at %d: %s", step, self.last_scores)
