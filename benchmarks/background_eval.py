@@ -1,6 +1,6 @@
 """Wall time of a training run with an evaluation in the middle: in the trainer vs beside it (``eval_background``).
 
-    python benchmarks/background_eval.py [--agent hilp] [--steps 1200] [--episodes 2] [--rounds 2]
+    python benchmarks/background_eval.py [--quick] [--agent hilp] [--steps 1200] [--episodes 2] [--rounds 2]
                                          [--data DATASET] [key=value ...]
 
 Trains ``--steps`` updates (1 thread, ``net=demo``, batch 256) on a point-mass-maze dataset (``--data``, or
@@ -8,7 +8,8 @@ Trains ``--steps`` updates (1 thread, ``net=demo``, batch 256) on a point-mass-m
 ``eval_background=false`` and once with ``eval_background=true``, in alternating rounds of one run. It prints
 each run's wall time, the share the half-way evaluation costs when it runs in the trainer, the ratio of the two
 wall times, and checks that both runs wrote the same ``eval.csv``. On a 2-core machine the helper uses the core
-a 1-thread training leaves idle; on a busy machine there is nothing to gain.
+a 1-thread training leaves idle; on a busy machine there is nothing to gain. ``--quick``: 300 updates, one
+episode per reach task, one round (about a minute).
 """
 
 from __future__ import annotations
@@ -56,8 +57,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--data", type=Path)
+    parser.add_argument("--quick", action="store_true", help="300 updates, 1 episode per reach task, 1 round")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
+    if args.quick:
+        args.steps, args.episodes, args.rounds = 300, 1, 1
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         data = args.data or maze_dataset(tmp)

@@ -15,7 +15,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["update_step.py", "dataset_sampling.py", "eval_rollouts.py", "relabel.py", "env_step.py", "memory.py"]
+SCRIPTS = ["update_step.py", "dataset_sampling.py", "eval_rollouts.py", "relabel.py", "env_step.py", "memory.py",
+           "background_eval.py"]
 
 
 def main() -> None:
