@@ -87,6 +87,40 @@ def shutdown(children: list[Child]) -> None:
         child.conn.close()
 
 
+NO_REPLY = object()  # what a handler returns for a message that gets no answer
+
+
+def answer_messages(conn: Connection, handle: Callable[[str, object], object], *,
+                    describe_error: Callable[[BaseException], object], stop_after_error: bool) -> None:
+    """The child's loop: ``handle(command, payload)`` for each ``(command, payload)`` message, answered
+    ``("ok", result)`` or ``("error", describe_error(exc))``, until ``("close", None)`` (answered, then return),
+    an error when ``stop_after_error``, or the parent going away."""
+    try:
+        while True:
+            command, payload = conn.recv()
+            if command == "close":
+                conn.send(("ok", None))
+                return
+            try:
+                reply = handle(command, payload)
+            except Exception as exc:  # reported to the parent, which raises it there
+                conn.send(("error", describe_error(exc)))
+                if stop_after_error:
+                    return
+                continue
+            if reply is not NO_REPLY:
+                conn.send(("ok", reply))
+    except (EOFError, OSError, KeyboardInterrupt):
+        return  # the parent exited or closed the socket: nothing left to serve
+
+
+def describe(exc: BaseException) -> str:
+    """An exception as the parent shows it: type, message and the child's traceback."""
+    import traceback
+
+    return f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
 def serve_from_argv(serve: Callable[[Connection], None], argv: list[str]) -> None:
     """The ``__main__`` of a child module: serve on the socket whose FD is ``argv[1]``."""
     serve(Connection(int(argv[1])))

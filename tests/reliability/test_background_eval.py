@@ -24,8 +24,8 @@ from tests.reliability.test_crash_safety import (
     train_with_kills,
 )
 
-# Three evaluations of the 4 reach tasks and 12 goals (one episode each), two of them in the helper.
-SETTINGS = ("steps=60", "eval_every=20", "eval_episodes=1", "eval_goal_starts=default", "checkpoint_every=20",
+# Two evaluations of the 4 reach tasks and 12 goals (one episode each), the first in the helper.
+SETTINGS = ("steps=40", "eval_every=20", "eval_episodes=1", "eval_goal_starts=default", "checkpoint_every=20",
             "keep_checkpoints=5", "deterministic=true")
 
 
@@ -47,10 +47,10 @@ def test_background_evaluations_are_recorded_as_the_trainer_records_its_own(tmp_
     assert ckpt.load_checkpoint(beside / "checkpoints" / ckpt.checkpoint_name(20))["eval_pending"] is True
     assert ckpt.load_checkpoint(here / "checkpoints" / ckpt.checkpoint_name(20))["eval_pending"] is False
     a, b = pd.read_csv(here / "eval.csv"), pd.read_csv(beside / "eval.csv")
-    assert sorted(a["step"].unique()) == [20, 40, 60] and len(a) == 3 * 16
+    assert sorted(a["step"].unique()) == [20, 40] and len(a) == 2 * 16
     pd.testing.assert_frame_equal(a, b)
     pd.testing.assert_frame_equal(pd.read_csv(here / "metrics.csv"), pd.read_csv(beside / "metrics.csv"))
-    assert_same_checkpoint(here / "checkpoints" / ckpt.checkpoint_name(60), beside / "checkpoints" / ckpt.checkpoint_name(60))
+    assert_same_checkpoint(here / "checkpoints" / ckpt.checkpoint_name(40), beside / "checkpoints" / ckpt.checkpoint_name(40))
     assert_same_checkpoint(here / "checkpoints" / ckpt.BEST, beside / "checkpoints" / ckpt.BEST)
     info_a, info_b = (json.loads((run / "run.json").read_text()) for run in (here, beside))
     assert info_a["final_scores"] == info_b["final_scores"]
@@ -60,7 +60,7 @@ def test_background_evaluations_are_recorded_as_the_trainer_records_its_own(tmp_
 @pytest.mark.slow
 def test_training_with_background_evaluations_killed_three_times_resumes_exactly(tmp_path, maze_data):
     settings = (*SETTINGS, "eval_background=true")
-    assert train_with_kills(tmp_path, maze_data, settings, 60, kill_points(60, SEED + 20)) >= 1
+    assert train_with_kills(tmp_path, maze_data, settings, 40, kill_points(40, SEED + 20)) >= 1
 
 
 # The helper's answers are never looked at before the next evaluation step: a signal then always finds

@@ -15,30 +15,19 @@ Every reply is ("ok", result) or ("error", (is_user_error, message with tracebac
 from __future__ import annotations
 
 import sys
-import traceback
 
 import numpy as np
 
 
 def serve(conn) -> None:
-    """Answer messages on `conn` until "close" or until the parent goes away."""
-    envs = []
-    try:
-        while True:
-            command, payload = conn.recv()
-            if command == "close":
-                conn.send(("ok", None))
-                return
-            try:
-                conn.send(("ok", _handle(envs, command, payload)))
-            except Exception as exc:  # reported to the parent, which raises it there
-                from fbperl.errors import FbperlError
+    """Answer messages on `conn` until "close", the first failure, or the parent going away."""
+    from fbperl.child import answer_messages, describe
+    from fbperl.errors import FbperlError
 
-                message = f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-                conn.send(("error", (isinstance(exc, FbperlError), message)))
-                return  # the parent shuts the pool down after any failure
-    except (EOFError, OSError, KeyboardInterrupt):
-        return  # parent exited or closed the socket: nothing left to serve
+    envs = []
+    try:  # the parent shuts the pool down after any failure
+        answer_messages(conn, lambda command, payload: _handle(envs, command, payload), stop_after_error=True,
+                        describe_error=lambda exc: (isinstance(exc, FbperlError), describe(exc)))
     finally:
         for env in envs:
             env.close()

@@ -22,7 +22,6 @@ from __future__ import annotations
 import shutil
 import sys
 import tempfile
-import traceback
 from pathlib import Path
 
 from fbperl.errors import FbperlError
@@ -108,24 +107,22 @@ def serve(conn) -> None:
     """Answer evaluation requests on ``conn`` until "close" or until the trainer goes away."""
     import signal
 
+    from fbperl.child import NO_REPLY, answer_messages, describe
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    dataset = None
+    opened = {}
+
+    def handle(command: str, payload):
+        if command == "init":
+            opened["dataset"] = _open(payload)
+            return NO_REPLY
+        if command == "evaluate":
+            return _evaluate(opened["dataset"], *payload)
+        raise ValueError(f"unknown background evaluation command {command!r}")
+
     try:
-        while True:
-            command, payload = conn.recv()
-            if command == "close":
-                conn.send(("ok", None))
-                return
-            if command == "init":
-                dataset = _open(payload)
-                continue
-            try:
-                conn.send(("ok", _evaluate(dataset, *payload)))
-            except Exception as exc:  # reported to the trainer, which raises it there
-                conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
-    except (EOFError, OSError, BrokenPipeError):
-        return  # the trainer exited or closed the socket
+        answer_messages(conn, handle, describe_error=describe, stop_after_error=False)
     finally:
         conn.close()
 
