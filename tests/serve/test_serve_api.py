@@ -323,3 +323,23 @@ def test_hilp_run_re_infers_the_goal_z_each_step(maze_run, tmp_path):
                            record=True, max_steps=40)
     np.testing.assert_allclose(served["trajectory"], expected.trajectories[0, :, :2], atol=2e-5)
     assert post(client, {"task": "reach_top_left", "steps": 5}).status_code == 200
+
+
+def test_psm_run_is_served_like_its_evaluation(maze_run, tmp_path):
+    """A PSM run (issue 22): the playground loads its model and rolls out what evaluation rolls out."""
+    from fbperl.agents import resolve_config
+    from fbperl.evaluate import rollout
+    from fbperl.train import train
+
+    cfg = resolve_config("psm", overrides=["net=demo", "steps=2", "batch_size=32", "eval_episodes=0",
+                                           "z_inference_states=500"])
+    train(cfg, maze_run.parent / "data", tmp_path / "psm", progress=False, tensorboard=False)
+    client = TestClient(create_app(tmp_path / "psm"))
+    model = client.app.state.session.model
+    assert type(model).__name__ == "PSMModel" and client.get("/api/run").json()["agent"] == "psm"
+    served = post(client, {"goal": [0.15, -0.15], "steps": 40, "seed": 3}).json()
+    with single_torch_thread():
+        expected = rollout(model, "point_mass_maze", "goal:x", 1, seed=3, goal_obs=goal_observation((0.15, -0.15)),
+                           record=True, max_steps=40)
+    np.testing.assert_allclose(served["trajectory"], expected.trajectories[0, :, :2], atol=2e-5)
+    assert post(client, {"task": "reach_top_left", "steps": 5}).status_code == 200
