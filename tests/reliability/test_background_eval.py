@@ -119,3 +119,28 @@ def test_a_helper_that_dies_fails_the_evaluation_with_its_step_named(tmp_path, m
         assert evaluator.in_flight is None
     finally:
         evaluator.close()
+
+
+def test_an_evaluation_that_fails_in_the_helper_is_one_line_naming_its_step(tmp_path, maze_data):
+    from fbperl.agents import resolve_config
+    from fbperl.data import Dataset
+    from fbperl.errors import FbperlError
+    from fbperl.train.background import BackgroundEvaluator
+    from fbperl.train.trainer import Trainer
+
+    cfg = resolve_config("fb", None, ["net=demo", "eval_episodes=1", "threads=1"], domain="point_mass_maze")
+    trainer = Trainer(cfg, Dataset.open(maze_data), tmp_path / "run", progress=False, tensorboard=False)
+    kwargs = dict(trainer._evaluation_kwargs(), tasks=["goal:nowhere"])  # no such maze goal
+    evaluator = BackgroundEvaluator(maze_data, subset=0, seed=0, threads=1, evaluate_kwargs=kwargs)
+    try:
+        evaluator.submit(3, trainer.agent.acting_model)
+        with pytest.raises(FbperlError) as failure:
+            evaluator.result()
+        message = str(failure.value)
+        assert message.startswith("the background evaluation of update 3 failed: ") and "nowhere" in message
+        assert "\n" not in message and "Traceback" not in message
+        evaluator.submit(4, trainer.agent.acting_model)  # the helper is still there for the next one
+        with pytest.raises(FbperlError, match="update 4 failed"):
+            evaluator.result()
+    finally:
+        evaluator.close()

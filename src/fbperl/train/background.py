@@ -19,6 +19,7 @@ closes. Messages are (command, payload) tuples:
 
 from __future__ import annotations
 
+import logging
 import shutil
 import sys
 import tempfile
@@ -27,6 +28,7 @@ from pathlib import Path
 from fbperl.errors import FbperlError
 
 MODULE = "fbperl.train.background"
+log = logging.getLogger("fbperl.train")
 
 
 class BackgroundEvaluationError(FbperlError):
@@ -81,8 +83,10 @@ class BackgroundEvaluator:
                 f"the background evaluation process (pid {self._child.pid}) died during the evaluation of "
                 f"update {step} (exit code {self._child.exitcode})") from None
         self._done(step)
-        if status != "ok":
-            raise BackgroundEvaluationError(f"the background evaluation of update {step} failed: {payload}")
+        if status != "ok":  # the helper's traceback at DEBUG (fbperl -v), its first line in the error
+            log.debug("background evaluation of update %d:\n%s", step, payload)
+            raise BackgroundEvaluationError(f"the background evaluation of update {step} failed: "
+                                            f"{payload.splitlines()[0]}")
         return payload
 
     def _done(self, step: int) -> None:
