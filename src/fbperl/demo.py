@@ -29,8 +29,9 @@ DOMAIN = "point_mass_maze"
 # Each agent's measured demo recipe (src/fbperl/configs/NAME.yaml) and its updates; agents not listed train on FB's.
 RECIPES = {"hilp": "maze-cpu-hilp"}
 FB_RECIPE = "maze-cpu-tiles"
-# HILP: 24k updates keep the far rooms that 16k reach in one seed of three (maze_recipe.md, round 30), 14.5-15.2
-# minutes on the 2-core development VM; FB's tile recipe was measured at 16k (round 19)
+# HILP: 24k updates keep the far rooms that 16k reach in one seed of three (maze_recipe.md, round 30), 12.6-14.8
+# minutes alone on the 2-core development VM with the half-way evaluation beside training (round 31); FB's tile
+# recipe was measured at 16k (round 19)
 STEPS = {"hilp": 24_000}
 FB_STEPS = 16_000
 

@@ -98,17 +98,23 @@ def test_a_signal_while_an_earlier_step_is_evaluated_keeps_its_state_and_the_res
     assert_same_checkpoint(reference / "checkpoints" / ckpt.BEST, run / "checkpoints" / ckpt.BEST)
 
 
-def test_a_helper_that_dies_fails_the_evaluation_with_its_step_named(tmp_path, maze_data):
+def trainer_and_evaluator(tmp_path, maze_data, **kwargs):
+    """A fresh fb trainer on the maze and a BackgroundEvaluator with its evaluation settings (``kwargs`` on top)."""
     from fbperl.agents import resolve_config
     from fbperl.data import Dataset
-    from fbperl.errors import FbperlError
     from fbperl.train.background import BackgroundEvaluator
     from fbperl.train.trainer import Trainer
 
     cfg = resolve_config("fb", None, ["net=demo", "eval_episodes=1", "threads=1"], domain="point_mass_maze")
     trainer = Trainer(cfg, Dataset.open(maze_data), tmp_path / "run", progress=False, tensorboard=False)
-    evaluator = BackgroundEvaluator(maze_data, subset=0, seed=0, threads=1,
-                                    evaluate_kwargs=trainer._evaluation_kwargs())
+    evaluate_kwargs = dict(trainer._evaluation_kwargs(), **kwargs)
+    return trainer, BackgroundEvaluator(maze_data, subset=0, seed=0, threads=1, evaluate_kwargs=evaluate_kwargs)
+
+
+def test_a_helper_that_dies_fails_the_evaluation_with_its_step_named(tmp_path, maze_data):
+    from fbperl.errors import FbperlError
+
+    trainer, evaluator = trainer_and_evaluator(tmp_path, maze_data)
     try:
         evaluator.submit(7, trainer.agent.acting_model)
         assert evaluator.in_flight == 7
@@ -122,16 +128,9 @@ def test_a_helper_that_dies_fails_the_evaluation_with_its_step_named(tmp_path, m
 
 
 def test_an_evaluation_that_fails_in_the_helper_is_one_line_naming_its_step(tmp_path, maze_data):
-    from fbperl.agents import resolve_config
-    from fbperl.data import Dataset
     from fbperl.errors import FbperlError
-    from fbperl.train.background import BackgroundEvaluator
-    from fbperl.train.trainer import Trainer
 
-    cfg = resolve_config("fb", None, ["net=demo", "eval_episodes=1", "threads=1"], domain="point_mass_maze")
-    trainer = Trainer(cfg, Dataset.open(maze_data), tmp_path / "run", progress=False, tensorboard=False)
-    kwargs = dict(trainer._evaluation_kwargs(), tasks=["goal:nowhere"])  # no such maze goal
-    evaluator = BackgroundEvaluator(maze_data, subset=0, seed=0, threads=1, evaluate_kwargs=kwargs)
+    trainer, evaluator = trainer_and_evaluator(tmp_path, maze_data, tasks=["goal:nowhere"])  # no such maze goal
     try:
         evaluator.submit(3, trainer.agent.acting_model)
         with pytest.raises(FbperlError) as failure:

@@ -40,7 +40,6 @@ class BackgroundEvaluator:
 
     def __init__(self, dataset_path: Path, *, subset: int, seed: int, threads: int, evaluate_kwargs: dict):
         self._init = {"dataset": str(dataset_path), "subset": subset, "seed": seed, "threads": threads}
-        self._threads = threads
         self._kwargs = dict(evaluate_kwargs)
         self._child = None
         self._folder = tempfile.TemporaryDirectory(prefix="fbperl-eval-")
@@ -53,7 +52,7 @@ class BackgroundEvaluator:
         if self.in_flight is not None:
             raise RuntimeError(f"the evaluation of update {self.in_flight} is still in flight")
         if self._child is None:
-            self._child = start_child(MODULE, serve, threads=self._threads)
+            self._child = start_child(MODULE, serve, threads=self._init["threads"])
             self._child.conn.send(("init", self._init))
         directory = Path(self._folder.name) / f"step_{step}"
         model.save(directory)
