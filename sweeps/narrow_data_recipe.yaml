@@ -18,7 +18,7 @@
 # ran 2-3 updates/s on a loaded core, about an hour each: 10-12 CPU-hours in all. Not run yet.
 name: narrow_data_recipe
 description: regulariser study on the maze recipe - fb, vcfb, mcfb, fbperl-light and fbperl-reg ablations on narrow held-random data from the start, 3 seeds
-agents: [fb, vcfb, mcfb, fbperl-light, fbperl-reg]
+agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]  # run in this order: the issue's question first
 domains: [point_mass_maze]
 datasets:
   narrow_held:

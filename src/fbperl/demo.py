@@ -123,7 +123,9 @@ class DemoResult:
 
 
 def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: bool = True) -> DemoResult:
-    from fbperl.agents import resolve_config
+    """Collect, train, score and draw; the random policy's and the controller's scores, and half the figure's
+    rollouts, run in a helper process on the core a 1-thread training leaves idle (the same numbers either way)."""
+    from fbperl.agents import load_model, resolve_config
     from fbperl.data import Dataset
     from fbperl.envs import list_tasks
     from fbperl.train import train
@@ -134,16 +136,45 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), progress: b
     cfg = resolve_config(settings.agent, settings.recipe or demo_recipe(settings.agent), settings.overrides(),
                          domain=DOMAIN)
     run_dir = out_dir / "run"
-    result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
-    dataset = Dataset.open(data_path)
-    from fbperl.agents import load_model
-
-    model = load_model(run_dir / MODEL_DIR)  # the class model.json names (HILP with --agent hilp)
     tasks = list_tasks(DOMAIN)
-    table = _score_table(run_dir / EVAL_CSV, dataset, tasks, settings)
-    files = _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings)
+    with _Beside() as beside:
+        baselines = beside.submit(baseline_scores, data_path, tasks, settings)
+        result = train(cfg, data_path, run_dir, overwrite=True, progress=progress)
+        dataset = Dataset.open(data_path)
+        model = load_model(run_dir / MODEL_DIR)  # the class model.json names (HILP with --agent hilp)
+        table = _score_table(run_dir / EVAL_CSV, baselines.get(), tasks)
+        files = _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, beside)
     log.info("demo finished: %s (%d updates)", out_dir, result.steps_done)
     return DemoResult(out_dir, table, files)
+
+
+class _Beside:
+    """One helper process (a fresh interpreter, one thread) for the demo's work that does not need training's
+    result yet. Leaving the block normally waits for it; an exception (Ctrl-C included) terminates it."""
+
+    def __enter__(self) -> "_Beside":
+        import multiprocessing
+
+        self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_helper_init)
+        return self
+
+    def submit(self, fn, *args):
+        """Start ``fn(*args)`` in the helper; ``.get()`` on the result waits for it (and re-raises its error)."""
+        return self._pool.apply_async(fn, args)
+
+    def __exit__(self, exc_type, *_) -> None:
+        if exc_type is None:
+            self._pool.close()
+        else:
+            self._pool.terminate()
+        self._pool.join()
+
+
+def _helper_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's: it terminates the helper
+    torch.set_num_threads(1)
 
 
 def _ensure_dataset(path: Path, settings: DemoSettings, progress: bool) -> Path:
@@ -173,29 +204,37 @@ def ci95(values) -> float:
     return float(1.96 * values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
-def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettings) -> pd.DataFrame:
-    """Final-step returns (mean, 95% CI over episodes) and final distances, for the agent and a random
-    policy, and goal success from the top-left start and from random starts."""
+def baseline_scores(data_path: Path, tasks: list[str], settings: DemoSettings) -> dict:
+    """The table's anchors: the uniform random policy's mean return and final distance per reach task and its goal
+    success from random starts, and the map-aware controller's mean return per reach task."""
+    from fbperl.data import Dataset
     from fbperl.envs.maze_controller import controller_returns
     from fbperl.evaluate import evaluate
 
-    frame = pd.read_csv(eval_csv)
-    final = frame[frame["step"] == frame["step"].max()]
+    dataset = Dataset.open(data_path)
     random_policy = RandomPolicy(dataset.action_dim, settings.seed)
     baseline = evaluate(random_policy, dataset, DOMAIN, tasks=tasks, episodes=settings.eval_episodes,
                         seed=settings.seed + 99, z_states=10, goals=True, goal_starts=("anywhere",))
+    anywhere = [r.success for key, ro in baseline.items() if key.startswith("goal_anywhere:") for r in ro.results]
+    return {"return": {t: float(np.mean([r.ret for r in baseline[t].results])) for t in tasks},
+            "distance": {t: float(np.mean([r.distance for r in baseline[t].results])) for t in tasks},
+            "goal success from random starts": float(np.mean(anywhere)) if anywhere else np.nan,
+            "controller": {t: float(controller_returns(t, episodes=min(3, settings.eval_episodes),
+                                                       seed=settings.seed).mean()) for t in tasks}}
+
+
+def _score_table(eval_csv: Path, baselines: dict, tasks: list[str]) -> pd.DataFrame:
+    """Final-step returns (mean, 95% CI over episodes) and final distances, for the agent and a random
+    policy, and goal success from the top-left start and from random starts (``baselines``: baseline_scores)."""
+    frame = pd.read_csv(eval_csv)
+    final = frame[frame["step"] == frame["step"].max()]
     rows = []
     for task in tasks:
         mine = final[final["task"] == task]
-        rnd = baseline[task].results
         rows.append({"task": task, "agent": mine["return"].mean(), "agent_ci": ci95(mine["return"]),
-                     "random policy": float(np.mean([r.ret for r in rnd])),
-                     "controller": float(controller_returns(task, episodes=min(3, settings.eval_episodes),
-                                                            seed=settings.seed).mean()),
-                     "distance": mine["distance"].mean(),
-                     "random distance": float(np.mean([r.distance for r in rnd])), "goal success": np.nan,
-                     "random goal success": np.nan})
-    random_anywhere = [r for key, ro in baseline.items() if key.startswith("goal_anywhere:") for r in ro.results]
+                     "random policy": baselines["return"][task], "controller": baselines["controller"][task],
+                     "distance": mine["distance"].mean(), "random distance": baselines["distance"][task],
+                     "goal success": np.nan, "random goal success": np.nan})
     for kind, label in (("goal", "from the top-left start"), ("goal_anywhere", "from random starts")):
         goals = final[final["kind"] == kind]
         if not len(goals):
@@ -204,8 +243,8 @@ def _score_table(eval_csv: Path, dataset, tasks: list[str], settings: DemoSettin
                      "agent_ci": ci95(goals["return"]), "random policy": np.nan, "controller": np.nan,
                      "distance": goals["distance"].mean(), "random distance": np.nan,
                      "goal success": goals["success"].astype(float).mean(),
-                     "random goal success": (float(np.mean([r.success for r in random_anywhere]))
-                                             if kind == "goal_anywhere" and random_anywhere else np.nan)})
+                     "random goal success": (baselines["goal success from random starts"]
+                                             if kind == "goal_anywhere" else np.nan)})
     return pd.DataFrame(rows)
 
 
@@ -226,11 +265,15 @@ def format_table(table: pd.DataFrame, agent: str) -> str:
     return "\n".join(lines)
 
 
-def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings) -> list[Path]:
+def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, beside: _Beside) -> list[Path]:
+    from fbperl.envs.maze import GOALS
     from fbperl.evaluate import labelled_indices, reward_task_z, rollout
     from fbperl.figures import plot_learning_curves, plot_maze_trajectories
     from fbperl.files import atomic_write_bytes
 
+    names = list(GOALS)
+    here = len(names) - (len(names) + len(tasks)) // 2  # the helper draws as many rollouts as this process
+    far_goals = beside.submit(goal_trajectories, run_dir / MODEL_DIR, names[here:], settings)
     markdown = format_table(table, settings.agent)
     atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())
     files = [out_dir / "demo_table.md"]
@@ -245,13 +288,25 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings) -> 
         paths[task] = ro.trajectories
     files += plot_maze_trajectories(paths, out_dir / "trajectories",
                                     title=f"{settings.agent}: zero-shot reach tasks from their start (start o, end x)")
-    from fbperl.envs.maze import GOALS, goal_observation
-
-    goal_paths = {}
-    for j, (name, xy) in enumerate(GOALS.items()):
-        ro = rollout(model, DOMAIN, f"goal_anywhere:{name}", settings.trajectories_per_task,
-                     seed=settings.seed + 300 + j, goal_obs=goal_observation(xy), record=True, start="anywhere")
-        goal_paths[name] = ro.trajectories
+    goal_paths = {**goal_trajectories(model, names[:here], settings), **far_goals.get()}
     files += plot_maze_trajectories(goal_paths, out_dir / "goal_trajectories", goals=GOALS,
                                     title=f"{settings.agent}: zero-shot goals (*) from random starts (start o, end x)")
     return files
+
+
+def goal_trajectories(model, names: list[str], settings: DemoSettings) -> dict[str, np.ndarray]:
+    """Recorded episodes (episodes, steps + 1, obs) towards the named maze goals from random starts;
+    ``model`` is a model or its folder."""
+    from fbperl.agents import load_model
+    from fbperl.envs.maze import GOALS, goal_observation
+    from fbperl.evaluate import rollout
+
+    if isinstance(model, (str, Path)):
+        model = load_model(model)
+    paths = {}
+    for name in names:
+        j = list(GOALS).index(name)
+        ro = rollout(model, DOMAIN, f"goal_anywhere:{name}", settings.trajectories_per_task,
+                     seed=settings.seed + 300 + j, goal_obs=goal_observation(GOALS[name]), record=True, start="anywhere")
+        paths[name] = ro.trajectories
+    return paths
