@@ -1,7 +1,7 @@
 """A whole maze evaluation: every task's rollout batched into one policy forward per step vs task by task.
 
     python benchmarks/evaluation.py [--quick] [--episodes N] [--steps T] [--agent fb] [--net demo]
-                                    [--rounds R] [--threads 1]
+                                    [--rounds R] [--threads 1] [--baseline-src DIR]
 
 Training's evaluation on the point-mass maze runs the 4 reach tasks (``N`` episodes each, default 6 as
 the maze sweeps use) and the 12 goals from two starts (``N // 2`` episodes each): 28 rollouts. This
@@ -17,13 +17,18 @@ and times, in alternating rounds of one run:
 
 It prints CPU seconds and env-steps per CPU second of each, their ratio, and checks that both give
 the same returns (to 1e-3 of a return out of 1000: the batched forward sums in another order).
-``--quick``: 100-step episodes.
+``--quick``: 100-step episodes. ``--baseline-src DIR`` adds "batched (baseline)": the batched method with another
+checkout's ``fbperl`` (e.g. ``git worktree add /tmp/base REV`` then ``--baseline-src /tmp/base/src``), in a child
+process in the same alternating rounds, and checks that its returns equal this checkout's bit for bit.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -59,17 +64,26 @@ def main() -> None:
     parser.add_argument("--net", choices=["thesis", "small", "demo"], default="demo")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds of each method")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--baseline-src", help="another checkout's src/ folder: time its batched method too")
+    parser.add_argument("--only", choices=["batched"], help=argparse.SUPPRESS)  # the baseline's child process
     args = parser.parse_args()
     steps = args.steps or (100 if args.quick else domain_spec(DOMAIN).episode_length)
     torch.set_num_threads(args.threads)
     spec = domain_spec(DOMAIN)
+    torch.manual_seed(0)  # the same model in the baseline's child process
     model = FBModel(ModelSpec.from_config(config_for(args.agent, args.net), spec.obs_dim, spec.action_dim,
                                           spec.discrete)).eval()
     jobs = maze_jobs(model, args.episodes)
     env_steps = sum(job.episodes for job in jobs) * steps
+    rollout_jobs(model, DOMAIN, jobs[:1], max_steps=2)  # warm-up: imports, MuJoCo model compilation
+    if args.only:  # the baseline's child: one batched evaluation, its CPU time and returns as JSON
+        start = time.process_time()
+        rollouts = rollout_jobs(model, DOMAIN, jobs, max_steps=steps)
+        print(json.dumps({"cpu": time.process_time() - start,
+                          "returns": [res.ret for ro in rollouts for res in ro.results]}))
+        return
     print(f"maze evaluation, {args.agent} net={args.net}, {len(jobs)} rollouts, {env_steps:,} env-steps, "
           f"{args.threads} thread(s), {os.cpu_count()} cores, {args.rounds} alternating rounds")
-    rollout_jobs(model, DOMAIN, jobs[:1], max_steps=2)  # warm-up: imports, MuJoCo model compilation
 
     def task_by_task():
         return [rollout_jobs(model, DOMAIN, [job], max_steps=steps)[0] for job in jobs]
@@ -84,11 +98,16 @@ def main() -> None:
 
     methods = {"before": before, "task by task": task_by_task,
                "batched": lambda: rollout_jobs(model, DOMAIN, jobs, max_steps=steps)}
-    cpu = {name: 0.0 for name in methods}
+    names = [*methods, *(["batched (baseline)"] if args.baseline_src else [])]
+    cpu = {name: 0.0 for name in names}
     returns = {}
     for r in range(args.rounds):
-        order = list(methods) if r % 2 == 0 else list(methods)[::-1]
-        for name in order:
+        for name in names if r % 2 == 0 else names[::-1]:
+            if name == "batched (baseline)":
+                child = _baseline_child(args)
+                cpu[name] += child["cpu"]
+                returns[name] = np.array(child["returns"])
+                continue
             start = time.process_time()
             rollouts = methods[name]()
             cpu[name] += time.process_time() - start
@@ -98,10 +117,25 @@ def main() -> None:
     print("\n| method | CPU s per evaluation | env-steps per CPU s | speed-up |")
     print("|---|---:|---:|---:|")
     base = cpu["before"] / args.rounds
-    for name in methods:
+    for name in names:
         per = cpu[name] / args.rounds
         print(f"| {name} | {per:.2f} | {env_steps / per:,.0f} | {base / per:.2f}x |")
     print(f"\nlargest return difference {gap:.2e} ({'equal' if same else 'NOT equal'} to 1e-3)")
+    if args.baseline_src:
+        exact = np.array_equal(returns["batched"], returns["batched (baseline)"])
+        print(f"batched / batched (baseline) CPU time: {cpu['batched'] / cpu['batched (baseline)']:.2f}; returns "
+              f"{'equal bit for bit' if exact else 'DIFFERENT'}")
+
+
+def _baseline_child(args) -> dict:
+    """One batched evaluation with ``args.baseline_src`` first on the path, in a fresh interpreter."""
+    argv = [sys.executable, __file__, "--only", "batched", "--episodes", str(args.episodes), "--agent", args.agent,
+            "--net", args.net, "--threads", str(args.threads)]
+    if args.steps or args.quick:
+        argv += ["--steps", str(args.steps or 100)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([args.baseline_src, os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run(argv, env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 if __name__ == "__main__":

@@ -125,3 +125,37 @@ def test_set_physics_state_round_trips_and_checks_shape():
     with pytest.raises(FbperlError, match="shape"):
         env.set_physics_state(state[:-1])
 
+
+
+@pytest.mark.parametrize("domain", list_domains())
+def test_direct_mujoco_steps_equal_dm_controls_step_bit_for_bit(domain):
+    """DmcEnv steps tasks that leave before_step / after_step to dm_control's base Task with the MuJoCo calls
+    themselves (`_advance`); the same seed through dm_control's own `before_step` / `physics.step` / `after_step`
+    gives the same observations, rewards and physics states, bit for bit (actions out of range included)."""
+    task = list_tasks(domain)[0]
+    direct, layered = make_env(domain, task, seed=5), make_env(domain, task, seed=5)
+    assert direct._direct_steps
+    layered._direct_steps = False
+    assert np.array_equal(direct.reset(), layered.reset())
+    rng = np.random.default_rng(0)
+    for action in rng.uniform(-1.3, 1.3, (200, direct.action_dim)):
+        (obs_a, reward_a, done_a), (obs_b, reward_b, done_b) = direct.step(action), layered.step(action)
+        assert np.array_equal(obs_a, obs_b) and reward_a == reward_b and done_a == done_b
+    assert np.array_equal(direct.physics_state(), layered.physics_state())
+    assert np.array_equal(direct.physics.data.qacc_warmstart, layered.physics.data.qacc_warmstart)
+
+
+@pytest.mark.parametrize("direct", [True, False])
+def test_an_unstable_simulation_fails_with_mujocos_warning_and_closes_the_episode(direct):
+    from fbperl.errors import EnvironmentError_
+
+    env = make_env("point_mass_maze", "reach_top_left", seed=0)
+    env._direct_steps = direct
+    env.reset()
+    state = env.physics_state()
+    state[2] = 1e11  # a velocity past MuJoCo's 1e10 limit: its accelerations go bad on the next step
+    env.set_physics_state(state)
+    with pytest.raises(EnvironmentError_, match="simulation became unstable: .*mjWARN_BADQACC"):
+        env.step(np.zeros(2))
+    with pytest.raises(FbperlError, match="call reset"):
+        env.step(np.zeros(2))

@@ -16,8 +16,10 @@ import fbperl.envs.simulator  # noqa: F401  (first: a clear error if dm_control 
 
 # isort: split
 import numpy as np
+import mujoco as mujoco_c
 from dm_control import mujoco
 from dm_control.rl import control
+from dm_control.suite import base as suite_base
 
 from fbperl.envs.base import SingleEnv
 from fbperl.envs.domains import domain_spec, resolve_task, task_builder
@@ -57,6 +59,16 @@ class DmcEnv(SingleEnv):
         self._control_half_range = (high - low).astype(np.float64) / 2
         self._steps = 0
         self._episode_open = False
+        # Tasks that leave before_step / after_step to dm_control's base Task (set the control; recolour nothing)
+        # are stepped with the MuJoCo calls themselves (_advance), without the Python layers around them
+        task_type = type(self._task)
+        self._direct_steps = (task_type.before_step is suite_base.Task.before_step
+                              and task_type.after_step is suite_base.Task.after_step
+                              and not getattr(self._task, "_visualize_reward", False))
+        self._mj_model, self._mj_data = self._physics.model.ptr, self._physics.data.ptr  # the same for the env's life
+        self._mj_ctrl = self._mj_data.ctrl  # live views of the MjData's arrays
+        self._warning_counts = self._mj_data.warning.number  # as dm_control's own invalid-state check reads them
+        self._mj_euler = self._mj_model.opt.integrator != mujoco_c.mjtIntegrator.mjINT_RK4
         self._check_dims()
 
     def _check_dims(self) -> None:
@@ -82,19 +94,42 @@ class DmcEnv(SingleEnv):
         if not self._episode_open:
             raise FbperlError(f"{self.domain}/{self.task}: call reset() before step() "
                               f"(an episode ends after {self.episode_length} steps)")
-        self._task.before_step(self.control_from_action(action), self._physics)
         try:
-            self._physics.step(self._n_sub_steps)
+            if self._direct_steps:
+                self._advance(self.control_from_action(action))
+            else:
+                self._task.before_step(self.control_from_action(action), self._physics)
+                self._physics.step(self._n_sub_steps)
+                self._task.after_step(self._physics)
         except control.PhysicsError as exc:
             self._episode_open = False
             raise EnvironmentError_(f"{self.domain}/{self.task}: simulation became unstable: {exc}") from exc
-        self._task.after_step(self._physics)
         reward = float(self._task.get_reward(self._physics))
         self._steps += 1
         done = self._steps >= self.episode_length
         if done:
             self._episode_open = False
         return self.observation(), reward, done
+
+    def _advance(self, control_: np.ndarray) -> None:
+        """``before_step`` (set the control) and dm_control's legacy ``physics.step(n_sub_steps)``, as the MuJoCo
+        calls they make: mj_step2, mj_step for the remaining substeps, mj_step1 (RK4: mj_step, mj_step1), then the
+        same invalid-state check. Bit for bit the same trajectory (tests/envs/test_env_dmc.py), 2x fewer CPU s."""
+        model, data = self._mj_model, self._mj_data
+        self._mj_ctrl[:] = control_
+        warnings_before = self._warning_counts.tolist()  # counts only grow within a step
+        if self._mj_euler:
+            mujoco_c.mj_step2(model, data)
+            if self._n_sub_steps > 1:
+                mujoco_c.mj_step(model, data, self._n_sub_steps - 1)
+        else:
+            mujoco_c.mj_step(model, data, self._n_sub_steps)
+        mujoco_c.mj_step1(model, data)
+        warnings_after = self._warning_counts.tolist()
+        if warnings_after != warnings_before:
+            names = ", ".join(name for name, a, b in zip(mujoco_c.mjtWarning.__members__, warnings_after,
+                                                         warnings_before) if a > b)
+            raise control.PhysicsError(f"Physics state is invalid. Warning(s) raised: {names}")
 
     def control_from_action(self, action) -> np.ndarray:
         """u = float32(lo + (hi − lo)/2 · (clip(a, -1, 1) + 1)) as float64 (ExoRL's action_scale chain)."""
@@ -104,7 +139,7 @@ class DmcEnv(SingleEnv):
         action = action.astype(np.float64)
         if not np.isfinite(action).all():
             raise FbperlError(f"{self.domain}: action contains NaN or Inf: {action}")
-        action = np.clip(action, -1.0, 1.0)
+        action = np.minimum(np.maximum(action, -1.0), 1.0)  # np.clip's values (no NaN here), without its overhead
         control = self._control_low + self._control_half_range * (action + 1.0)
         return control.astype(np.float32).astype(np.float64)
 
