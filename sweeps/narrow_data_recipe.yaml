@@ -52,9 +52,10 @@ variants:
   o_orth: {o_orthogonal_coef: 1.0}
   breg001: {b_reg_coef: 0.01}
   bdetach: {b_reg_detach_reward: true}
+  o_orth_breg001: {o_orthogonal_coef: 1.0, b_reg_coef: 0.01}  # the two that helped most on the tabular MDP
   ridge: {b_reg_ridge: 0.1}  # 0.1, not 1e-3: on the broad recipe (round 22) 0.1 is what removes the start-up blow-up
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, bdetach, ridge]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, bdetach, o_orth_breg001, ridge]}
 resources:
   cpus_per_run: 1
   max_retries: 1
