@@ -174,7 +174,17 @@ class FBModel(nn.Module):
 
     @property
     def device(self) -> torch.device:
-        return next(self.parameters()).device
+        """Where the parameters are; remembered until they move (``_apply``: ``.to``, ``.cpu``, ``.cuda``, ...),
+        since a rollout asks every step and ``parameters()`` walks every submodule."""
+        try:
+            return self.__dict__["_device"]
+        except KeyError:
+            device = self.__dict__["_device"] = next(self.parameters()).device
+            return device
+
+    def _apply(self, fn, *args, **kwargs):
+        self.__dict__.pop("_device", None)
+        return super()._apply(fn, *args, **kwargs)
 
     def set_observation_statistics(self, mean, std) -> None:
         """Freeze the training data's observation statistics into every normalised input (``obs_norm``)."""

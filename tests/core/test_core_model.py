@@ -227,3 +227,12 @@ def test_docs_key_table_matches_the_presets():
         annotation = _field_type(SECTIONS[section], key)
         for cfg, cell in zip(presets, cells):
             assert coerce_value(key, annotation, cell.strip()) == getattr(getattr(cfg, section), key), (key, cfg.agent_name)
+
+
+def test_model_device_follows_the_parameters_when_they_move():
+    """`FBModel.device` is remembered (a rollout asks every step) and forgotten when the parameters move."""
+    model = FBModel(ModelSpec.from_config(config_for("fb", "demo"), 4, 2, False))
+    assert model.device == torch.device("cpu") and copy.deepcopy(model).device == torch.device("cpu")
+    model.to("meta")
+    assert model.device == torch.device("meta") == next(model.parameters()).device
+    assert not any("_device" in key for key in model.state_dict())

@@ -173,12 +173,15 @@ class HILPModel(FBModel):
 
     @torch.no_grad()
     def features(self, obs) -> torch.Tensor:
-        """phi(s): (n, d), in eval mode."""
-        was_training = self.phi.training
+        """phi(s): (n, d), in eval mode (switched to and back only when training: an evaluation calls this every
+        step, and each switch walks every submodule)."""
+        if not self.phi.training:
+            return self.phi(as_tensor(obs, self.device))
         self.phi.eval()
-        out = self.phi(as_tensor(obs, self.device))
-        self.phi.train(was_training)
-        return out
+        try:
+            return self.phi(as_tensor(obs, self.device))
+        finally:
+            self.phi.train()
 
     @property
     def reward_z_depends_on_state(self) -> bool:
