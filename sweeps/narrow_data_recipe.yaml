@@ -51,11 +51,14 @@ variants:
   base: {}
   o_orth: {o_orthogonal_coef: 1.0}
   breg001: {b_reg_coef: 0.01}
+  breg0: {b_reg_coef: 0.0}  # O's in-sample FB target alone, no B regulariser
   bdetach: {b_reg_detach_reward: true}
   o_orth_breg001: {o_orthogonal_coef: 1.0, b_reg_coef: 0.01}  # the two that helped most on the tabular MDP
   ridge: {b_reg_ridge: 0.1}  # 0.1, not 1e-3: on the broad recipe (round 22) 0.1 is what removes the start-up blow-up
+  tau09: {expectile: 0.9}  # O's expectile nearer the maximum: an in-sample value nearer the greedy one
+  tau099: {expectile: 0.99}
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, bdetach, o_orth_breg001, ridge]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099]}
 resources:
   cpus_per_run: 1
   max_retries: 1

@@ -31,9 +31,12 @@ VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
     "base": ("fbperl-reg", {"b_reg_ridge": 1e-3}),
     "o_orth": ("fbperl-reg", {"b_reg_ridge": 1e-3, "o_orthogonal_coef": 1.0}),
     "breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "b_reg_coef": 0.01}),
+    "breg0": ("fbperl-reg", {"b_reg_coef": 0.0}),
     "bdetach": ("fbperl-reg", {"b_reg_ridge": 1e-3, "b_reg_detach_reward": True}),
     "o_orth_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "o_orthogonal_coef": 1.0, "b_reg_coef": 0.01}),
     "ridge": ("fbperl-reg", {"b_reg_ridge": 0.1}),
+    "tau09": ("fbperl-reg", {"b_reg_ridge": 1e-3, "expectile": 0.9}),
+    "tau099": ("fbperl-reg", {"b_reg_ridge": 1e-3, "expectile": 0.99}),
 }
 
 
