@@ -96,3 +96,33 @@ def test_closed_form_successor_measure_satisfies_bellman(mdp):
     greedy = q_star.argmax(1)
     np.testing.assert_allclose(mdp.q_values(greedy, reward), q_star, atol=1e-8)
     assert normalised_value(mdp, greedy, reward) == pytest.approx(1.0)
+
+
+# FB-PERL-regularized's ablations (the regulariser issue; docs/results/tabular_reg_variants.py, seeds 0-2, measured:
+# thesis-literal with the ridge above: max error 0.73, mean value 0.68): O regressed on F orthogonally to z as well
+# repairs the measure (max error 0.46, mean 0.38), the B regulariser at 0.01 instead of 1 restores FB's values
+# (mean 0.94, min 0.86) with error 0.49. -> (max measure error, min mean value, min single value), seed 0.
+REG_VARIANTS = {
+    "o_orth": ({"o_orthogonal_coef": 1.0}, (0.55, 0.5, 0.35)),  # seed 0: max error 0.45, mean value 0.73
+    "breg001": ({"b_reg_coef": 0.01}, (0.6, 0.85, 0.7)),  # seed 0: max error 0.49, mean value 0.92
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", list(REG_VARIANTS))
+def test_fbperl_reg_ablations_repair_its_measure_or_its_values(variant, mdp, monkeypatch):
+    torch.set_num_threads(1)
+    overrides, (max_err, min_mean_value, min_value) = REG_VARIANTS[variant]
+    monkeypatch.setitem(AGENT_SETTINGS, "fbperl-reg", {**AGENT_SETTINGS["fbperl-reg"], **overrides})
+    agent = train_tabular("fbperl-reg", mdp)
+    errors, values = [], []
+    for reward in random_rewards(5, mdp.n_states):
+        z = reward_z(agent, mdp, reward)
+        policy = greedy_policy(agent, mdp, z)
+        true = mdp.successor_measure(policy)
+        errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
+        values.append(normalised_value(mdp, policy, reward))
+    print(variant, "relative errors", np.round(errors, 3), "normalised values", np.round(values, 3))
+    assert max(errors) < max_err, errors
+    assert np.mean(values) >= min_mean_value, values
+    assert min(values) >= min_value, values
