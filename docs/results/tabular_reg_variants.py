@@ -23,7 +23,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository root, for tests.core
 
 import tests.core.test_core_tabular as harness  # noqa: E402
-from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z  # noqa: E402
+from tests.core.tabular import TabularMDP, zero_shot_scores  # noqa: E402
 
 VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
     "fb": ("fb", {}),
@@ -38,17 +38,6 @@ VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
     "tau09": ("fbperl-reg", {"b_reg_ridge": 1e-3, "expectile": 0.9}),
     "tau099": ("fbperl-reg", {"b_reg_ridge": 1e-3, "expectile": 0.99}),
 }
-
-
-def evaluate(agent, mdp: TabularMDP) -> tuple[list[float], list[float]]:
-    errors, values = [], []
-    for reward in harness.random_rewards(5, mdp.n_states):
-        z = reward_z(agent, mdp, reward)
-        policy = greedy_policy(agent, mdp, z)
-        true = mdp.successor_measure(policy)
-        errors.append(float(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true)))
-        values.append(normalised_value(mdp, policy, reward))
-    return errors, values
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -67,7 +56,8 @@ def main(argv: list[str] | None = None) -> None:
         errors, values, per_seed = [], [], []
         start = time.perf_counter()
         for seed in args.seeds:
-            e, v = evaluate(harness.train_tabular(agent_name, mdp, seed=seed), mdp)
+            agent = harness.train_tabular(agent_name, mdp, seed=seed)
+            e, v = zero_shot_scores(agent, mdp, harness.random_rewards(5, mdp.n_states))
             errors += e
             values += v
             per_seed.append(f"{max(e):.2f} / {np.mean(v):.2f}")

@@ -36,7 +36,7 @@ from fbperl.cli import main
 from fbperl.config import set_key
 from fbperl.errors import CheckpointError, ConfigError
 from fbperl.model import FBModel
-from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z
+from tests.core.tabular import TabularMDP, zero_shot_scores
 
 TINY = {"batch_size": 16, "preprocessor_hidden_dim": 32, "preprocessor_feature_dim": 16, "f_hidden_dim": 32,
         "b_hidden_dim": 32, "actor_hidden_dim": 32, "z_dim": 8, "steps": 100}
@@ -228,13 +228,7 @@ def test_tabular_proto_measures_and_zero_shot_policy():
     for _ in range(STEPS):
         agent.update(mdp.sample_batch(agent.cfg.agent.batch_size, rng))
     proto_errors = [_proto_measure_error(agent, mdp, code, bits) for code in range(2**bits)]
-    errors, values = [], []
-    for reward in random_rewards(5, mdp.n_states):
-        z = reward_z(agent, mdp, reward)
-        policy = greedy_policy(agent, mdp, z)
-        true = mdp.successor_measure(policy)
-        errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
-        values.append(normalised_value(mdp, policy, reward))
+    errors, values = zero_shot_scores(agent, mdp, random_rewards(5, mdp.n_states))
     print("proto errors", np.round(proto_errors, 3), "task errors", np.round(errors, 3),
           "normalised values", np.round(values, 3))
     max_proto, max_task, min_mean_value, min_value = TABULAR_TOLERANCES

@@ -40,7 +40,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z
+from tests.core.tabular import TabularMDP, reward_z, zero_shot_scores
 from tests.core.test_core_tabular import random_rewards, train_tabular
 
 TOLERANCES = {  # agent -> (max measure error | None, min mean value, min single value); measured in comments
@@ -86,14 +86,9 @@ def test_agent_on_tabular_harness(agent_name, mdp, monkeypatch):
     torch.set_num_threads(1)  # the CPU is shared; more threads only contend
     agent = _train(agent_name, mdp, monkeypatch)
     max_err, min_mean_value, min_value = TOLERANCES[agent_name]
-    errors, values = [], []
-    for reward in random_rewards(5, mdp.n_states):
-        z = hilp_reward_z(agent, mdp, reward) if agent_name == "hilp" else reward_z(agent, mdp, reward)
-        policy = greedy_policy(agent, mdp, z)
-        if max_err is not None:
-            true = mdp.successor_measure(policy)
-            errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
-        values.append(normalised_value(mdp, policy, reward))
+    errors, values = zero_shot_scores(agent, mdp, random_rewards(5, mdp.n_states),
+                                      z_of=hilp_reward_z if agent_name == "hilp" else reward_z,
+                                      measure=max_err is not None)
     print(agent_name, "relative errors", np.round(errors, 3), "normalised values", np.round(values, 3))
     if max_err is not None:
         assert max(errors) < max_err, errors

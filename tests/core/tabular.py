@@ -104,3 +104,18 @@ def normalised_value(mdp: TabularMDP, policy: np.ndarray, reward: np.ndarray) ->
     p_uniform = mdp.transitions.mean(1)
     v_uniform = np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * p_uniform, p_uniform @ reward).mean()
     return float((v_pi - v_uniform) / (v_star - v_uniform))
+
+
+def zero_shot_scores(agent, mdp: TabularMDP, rewards: list[np.ndarray], z_of=reward_z,
+                     measure: bool = True) -> tuple[list[float], list[float]]:
+    """For each reward: the relative error ||F^T B rho - M^pi||_F / ||M^pi||_F of the measure of the agent's own
+    greedy policy pi (when ``measure``), and that policy's normalised value. ``z_of(agent, mdp, reward)``: the z."""
+    errors, values = [], []
+    for reward in rewards:
+        z = z_of(agent, mdp, reward)
+        policy = greedy_policy(agent, mdp, z)
+        if measure:
+            true = mdp.successor_measure(policy)
+            errors.append(float(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true)))
+        values.append(normalised_value(mdp, policy, reward))
+    return errors, values

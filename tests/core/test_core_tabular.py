@@ -27,7 +27,7 @@ import torch
 
 from fbperl.agents import config_for, make_agent
 from fbperl.config import set_key
-from tests.core.tabular import TabularMDP, greedy_policy, learned_measure, normalised_value, reward_z
+from tests.core.tabular import TabularMDP, normalised_value, zero_shot_scores
 
 SETTINGS = {"discount": 0.9, "batch_size": 128, "lr": 1e-3, "polyak": 0.05, "f_dropout": 0.0,
             "scheduler_period": 100_000, "preprocessor_hidden_dim": 64, "preprocessor_feature_dim": 32,
@@ -70,13 +70,7 @@ def test_fb_recovers_successor_measure_and_acts_near_optimally(agent_name, mdp):
     torch.set_num_threads(1)  # tiny GEMMs: threads only add sync cost
     agent = train_tabular(agent_name, mdp)
     max_err, min_mean_value, min_value = TOLERANCES[agent_name]
-    errors, values = [], []
-    for reward in random_rewards(5, mdp.n_states):
-        z = reward_z(agent, mdp, reward)
-        policy = greedy_policy(agent, mdp, z)
-        true = mdp.successor_measure(policy)
-        errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
-        values.append(normalised_value(mdp, policy, reward))
+    errors, values = zero_shot_scores(agent, mdp, random_rewards(5, mdp.n_states))
     print(agent_name, "relative errors", np.round(errors, 3), "normalised values", np.round(values, 3))
     assert max(errors) < max_err, errors
     assert np.mean(values) >= min_mean_value, values
@@ -115,13 +109,7 @@ def test_fbperl_reg_ablations_repair_its_measure_or_its_values(variant, mdp, mon
     overrides, (max_err, min_mean_value, min_value) = REG_VARIANTS[variant]
     monkeypatch.setitem(AGENT_SETTINGS, "fbperl-reg", {**AGENT_SETTINGS["fbperl-reg"], **overrides})
     agent = train_tabular("fbperl-reg", mdp)
-    errors, values = [], []
-    for reward in random_rewards(5, mdp.n_states):
-        z = reward_z(agent, mdp, reward)
-        policy = greedy_policy(agent, mdp, z)
-        true = mdp.successor_measure(policy)
-        errors.append(np.linalg.norm(learned_measure(agent, mdp, z) - true) / np.linalg.norm(true))
-        values.append(normalised_value(mdp, policy, reward))
+    errors, values = zero_shot_scores(agent, mdp, random_rewards(5, mdp.n_states))
     print(variant, "relative errors", np.round(errors, 3), "normalised values", np.round(values, 3))
     assert max(errors) < max_err, errors
     assert np.mean(values) >= min_mean_value, values
