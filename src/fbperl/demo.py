@@ -272,8 +272,8 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, bes
     from fbperl.files import atomic_write_bytes
 
     names = list(GOALS)
-    here = len(names) - (len(names) + len(tasks)) // 2  # the helper draws as many rollouts as this process
-    far_goals = beside.submit(goal_trajectories, run_dir / MODEL_DIR, names[here:], settings)
+    split = len(names) - (len(names) + len(tasks)) // 2  # goals drawn here; the helper draws as many rollouts
+    helper_goals = beside.submit(goal_trajectories, run_dir / MODEL_DIR, names[split:], settings)
     markdown = format_table(table, settings.agent)
     atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())
     files = [out_dir / "demo_table.md"]
@@ -288,7 +288,7 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, bes
         paths[task] = ro.trajectories
     files += plot_maze_trajectories(paths, out_dir / "trajectories",
                                     title=f"{settings.agent}: zero-shot reach tasks from their start (start o, end x)")
-    goal_paths = {**goal_trajectories(model, names[:here], settings), **far_goals.get()}
+    goal_paths = {**goal_trajectories(model, names[:split], settings), **helper_goals.get()}
     files += plot_maze_trajectories(goal_paths, out_dir / "goal_trajectories", goals=GOALS,
                                     title=f"{settings.agent}: zero-shot goals (*) from random starts (start o, end x)")
     return files

@@ -114,7 +114,8 @@ class DmcEnv(SingleEnv):
     def _advance(self, control_: np.ndarray) -> None:
         """``before_step`` (set the control) and dm_control's legacy ``physics.step(n_sub_steps)``, as the MuJoCo
         calls they make: mj_step2, mj_step for the remaining substeps, mj_step1 (RK4: mj_step, mj_step1), then the
-        same invalid-state check. Bit for bit the same trajectory (tests/envs/test_env_dmc.py), 2x fewer CPU s."""
+        same invalid-state check (legacy_step is always on here). Bit for bit the same trajectory
+        (tests/envs/test_env_episodes.py); an env step in about half the CPU time with the maze's reward rewrite."""
         model, data = self._mj_model, self._mj_data
         self._mj_ctrl[:] = control_
         warnings_before = self._warning_counts.tolist()  # counts only grow within a step
