@@ -16,9 +16,9 @@
 # with `breg001`, a ridge of 0.1 before the inverse (`ridge`; round 22 of docs/results/maze_recipe.md: the only
 # fbperl-reg setting off the floor on the broad recipe), O's expectile at 0.9 and 0.99 (`tau09`, `tau099`; 0.7 is
 # the thesis's). 39 runs. Measured per run, two at a time on the 2-core Intel VM beside other work: fb 12-16
-# minutes, fbperl-reg 19-29 minutes. Run so far (docs/results/narrow_data_recipe/): fb and ridge, 3 seeds; base,
-# o_orth, breg001, bdetach and o_orth_breg001, seed 0 (a pilot: `seeds: [0]`, the same --out, which the full
-# file then completes).
+# minutes, fbperl-reg 19-29 minutes. Run so far (docs/results/narrow_data_recipe.md): fb and ridge, 3 seeds; base,
+# o_orth, breg001, breg0, bdetach and o_orth_breg001, seed 0 (a pilot: this file with `agents: [fbperl-reg]`,
+# `seeds: [0]` and the same --out, which the full file then completes).
 name: narrow_data_recipe
 description: regulariser study on the maze recipe - fb, vcfb, mcfb, fbperl-light and fbperl-reg ablations on narrow held-random data from the start, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]  # run in this order: the issue's question first
