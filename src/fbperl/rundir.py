@@ -274,6 +274,19 @@ def _format(value: Any) -> Any:
     return value
 
 
+def read_metric(run_dir: Path, column: str) -> tuple[list[int], list[float]] | None:
+    """(steps, values) of one metrics.csv column, rows with a value only; None without the file or the column."""
+    path = Path(run_dir) / METRICS_CSV
+    if not path.is_file():
+        return None
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        if column not in (reader.fieldnames or []):
+            return None
+        pairs = [(int(float(row["step"])), float(row[column])) for row in reader if row.get(column) not in (None, "")]
+    return [step for step, _ in pairs], [value for _, value in pairs]
+
+
 def metrics_log(run_dir: Path) -> CsvLog:
     return CsvLog(Path(run_dir) / METRICS_CSV)
 

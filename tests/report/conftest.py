@@ -42,8 +42,9 @@ def write_run(
     episodes: int = 2,
     score: Callable[[str, int, int, int], float] = default_score,
     checksum: str = "abc",
+    fz_abs_max: Callable[[int, int], float] | None = None,
 ) -> Path:
-    """Write one run directory under ``root`` and return it."""
+    """Write one run directory under ``root`` and return it (``fz_abs_max(step, seed)``: that metrics.csv column)."""
     run = root / name
     run.mkdir(parents=True)
     tasks = tasks if tasks is not None else TASKS[domain]
@@ -68,9 +69,9 @@ def write_run(
                     writer.writerow([step, task, kind, episode, value, success, ""])
     with open(run / "metrics.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["step", "fb_loss"])
+        writer.writerow(["step", "fb_loss", *(["fz_abs_max"] if fz_abs_max else [])])
         for step in steps:
-            writer.writerow([step, 1.0 / (1 + step)])
+            writer.writerow([step, 1.0 / (1 + step), *([fz_abs_max(step, seed)] if fz_abs_max else [])])
     return run
 
 

@@ -38,6 +38,7 @@ def test_end_to_end_writes_every_file(tmp_path, make_run, capsys):
     figures = {p.name for p in (out / "figures").iterdir()}
     for stem in ("profile_walker_rnd_10M", "intervals_walker_rnd_10M", "curves_walker_rnd_10M"):
         assert {f"{stem}.png", f"{stem}.pdf"} <= figures
+    assert not any(name.startswith("stability_") for name in figures)  # no run logs fz_abs_max
     assert (out / "figures" / "profile_walker_rnd_10M.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "figures" / "curves_walker_rnd_10M.pdf").read_bytes()[:4] == b"%PDF"
 
@@ -117,3 +118,23 @@ def test_help_mentions_final_and_best(capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     assert "--bootstrap-reps" in text and "--thesis-table" in text and "best" in text
+
+
+def test_stability_figure_from_the_runs_fz_abs_max(tmp_path, make_run, capsys):
+    """Runs that log `fz_abs_max` get a stability figure (per seed, median over seeds) and its caption; the column
+    is read back exactly, and a column a run lacks reads as None."""
+    from fbperl.rundir import read_metric
+
+    for seed in range(3):
+        make_run(f"fb/s{seed}", agent="fb", seed=seed, fz_abs_max=lambda step, seed: 10.0 ** (step / 100_000) + seed)
+        make_run(f"fbperl-reg/s{seed}", agent="fbperl-reg", seed=seed, fz_abs_max=lambda step, seed: 50.0 + seed)
+    assert read_metric(tmp_path / "runs" / "fb" / "s2", "fz_abs_max") == ([100_000, 200_000, 300_000],
+                                                                          [12.0, 102.0, 1002.0])
+    assert read_metric(tmp_path / "runs" / "fb" / "s2", "missing") is None
+    out = tmp_path / "report"
+    code, _, _ = run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "20")
+    assert code == 0
+    assert (out / "figures" / "stability_walker_rnd_10M.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "figures" / "stability_walker_rnd_10M.pdf").read_bytes()[:4] == b"%PDF"
+    report = (out / "REPORT.md").read_text()
+    assert "![Stability: max |F·z| over the training batch" in report and "figures/stability_walker_rnd_10M.png" in report

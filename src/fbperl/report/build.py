@@ -100,6 +100,7 @@ def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, i
             "profile": plots.plot_profiles(results, setting, colors, folder / "figures", reps, seed + index),
             "intervals": plots.plot_intervals(results, setting, colors, folder / "figures"),
             "curves": plots.plot_learning_curves(results, setting, colors, folder / "figures", reps, seed + index),
+            "stability": plots.plot_stability(results, setting, colors, folder / "figures"),
         }
     blocks = contents.page_blocks(runs, issues, results, tables, figures, reps, seed, include_partial, lookup)
     contents.write(blocks, folder)

@@ -34,6 +34,8 @@ def page_blocks(runs: list[Run], issues: list[RunIssue], results: list[GroupResu
     for setting, files in figures.items():
         blocks.append(Heading(setting_title(setting), 3))
         for kind, caption in FIGURE_CAPTIONS.items():
+            if not files.get(kind):
+                continue  # e.g. no stability figure for agents that log no F·z
             png = next(p for p in files[kind] if p.suffix == ".png")
             pdf = next((p for p in files[kind] if p.suffix == ".pdf"), None)
             blocks.append(Figure(png, f"{caption} — {setting_title(setting)}", pdf))
@@ -45,6 +47,8 @@ FIGURE_CAPTIONS = {
     "profile": "Performance profiles (rliable score distributions over runs × tasks, 95% CIs), final and best",
     "intervals": "IQM and mean over runs × tasks with 95% stratified-bootstrap CIs (rliable), final and best",
     "curves": "Learning curves: return vs training step, mean over seeds with a 95% bootstrap CI band",
+    "stability": "Stability: max |F·z| over the training batch (metrics.csv `fz_abs_max`) vs training step, per seed "
+                 "and the median over seeds, log scale",
 }
 FILE_NOTES = [
     "`tables/table_6.3_*`: Table 6.3 layout per dataset and size, `*_best` and `*_final` (Markdown, LaTeX booktabs, CSV).",
@@ -52,7 +56,7 @@ FILE_NOTES = [
     "`tables/stats_*`: every statistic per domain, dataset and size.",
     "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value.",
     "`runs.csv`: every run found, whether it was used, and why not.",
-    "`figures/*.png`, `figures/*.pdf`: the figures above.",
+    "`figures/*.png`, `figures/*.pdf`: the figures above (`stability_*` only where the runs log `fz_abs_max`).",
 ]
 
 

@@ -147,3 +147,37 @@ def _task_average_curve(pieces: dict[str, tuple[np.ndarray, np.ndarray]], n_runs
     ]
     return np.array(common, dtype=int), (np.stack(columns, axis=1) if columns else np.empty((n_runs, 0)))
 
+
+
+STABILITY_METRIC = "fz_abs_max"  # max |F(s, a, z)^T z| over the batch, logged by the FB family (metrics.csv)
+
+
+def plot_stability(results: list[GroupResult], setting, colors, out_dir: Path) -> list[Path]:
+    """max |F·z| vs training step from each run's metrics.csv: one thin line per seed, the median over seeds bold,
+    log scale (a blow-up is a curve that keeps growing). No figure when no run of the setting logs it."""
+    from fbperl.rundir import read_metric
+
+    chosen = [r for r in results if r.key.setting == setting]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    drawn = False
+    for r in chosen:
+        curves = [c for c in (read_metric(run.path, STABILITY_METRIC) for run in r.group.runs) if c and c[0]]
+        if not curves:
+            continue
+        color = colors[arm_label(*r.arm)]
+        for steps, values in curves:
+            ax.plot(steps, np.maximum(values, 1e-12), color=color, linewidth=0.6, alpha=0.35)
+        common = sorted(set.intersection(*(set(steps) for steps, _ in curves)))
+        median = [np.median([values[steps.index(step)] for steps, values in curves]) for step in common]
+        ax.plot(common, np.maximum(median, 1e-12), color=color, linewidth=2, label=arm_label(*r.arm))
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return []
+    ax.set_yscale("log")
+    ax.set_xlabel("training step")
+    ax.set_ylabel("max |F·z| over the batch")
+    ax.grid(True, alpha=0.25, which="both")
+    ax.legend(fontsize="small")
+    ax.set_title(f"Stability — {setting_title(setting)} (per seed, median bold)")
+    return save_figure(fig, out_dir / f"stability_{setting_stem(setting)}")
