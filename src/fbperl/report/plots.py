@@ -148,7 +148,6 @@ def _task_average_curve(pieces: dict[str, tuple[np.ndarray, np.ndarray]], n_runs
     return np.array(common, dtype=int), (np.stack(columns, axis=1) if columns else np.empty((n_runs, 0)))
 
 
-
 STABILITY_METRIC = "fz_abs_max"  # max |F(s, a, z)^T z| over the batch, logged by the FB family (metrics.csv)
 
 
@@ -167,8 +166,9 @@ def plot_stability(results: list[GroupResult], setting, colors, out_dir: Path) -
         color = colors[arm_label(*r.arm)]
         for steps, values in curves:
             ax.plot(steps, np.maximum(values, 1e-12), color=color, linewidth=0.6, alpha=0.35)
-        common = sorted(set.intersection(*(set(steps) for steps, _ in curves)))
-        median = [np.median([values[steps.index(step)] for steps, values in curves]) for step in common]
+        by_step = [dict(zip(steps, values)) for steps, values in curves]
+        common = sorted(set.intersection(*(set(seed_curve) for seed_curve in by_step)))
+        median = [np.median([seed_curve[step] for seed_curve in by_step]) for step in common]
         ax.plot(common, np.maximum(median, 1e-12), color=color, linewidth=2, label=arm_label(*r.arm))
         drawn = True
     if not drawn:
