@@ -60,8 +60,10 @@ variants:
   ridge: {b_reg_ridge: 0.1}  # 0.1, not 1e-3: on the broad recipe (round 22) 0.1 is what removes the start-up blow-up
   tau09: {expectile: 0.9}  # O's expectile nearer the maximum: an in-sample value nearer the greedy one
   tau099: {expectile: 0.99}
+  fbtarget: {in_sample_target: false}  # FB's own target F^-(s', pi(s'), z)^T B^-; O only bootstraps the B regulariser
+  fbtarget_breg001: {in_sample_target: false, b_reg_coef: 0.01}
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1

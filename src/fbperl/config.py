@@ -59,6 +59,9 @@ class AgentConfig:
     scheduler_min_lr: float = 1e-5
     weight_init: bool = True  # explicit init (orthogonal MLPs, GPT-style transformers)
     o_network: bool = False  # FB-PERL-regularized: in-sample value network O(s, z)
+    # with o_network: True = the FB target is O(s', z)^T B^-(s') (SPEC/thesis); False = FB's own target
+    # F^-(s', pi(s', z), z)^T B^-(s'), O then trained only for the B regulariser's in-sample bootstrap
+    in_sample_target: bool = True
     expectile: float = 0.7  # tau of the expectile loss for O ("regularization tau")
     o_orthogonal_coef: float = 0.0  # >0: also regress O orthogonal to z on F (0 = SPEC/thesis L_O)
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
@@ -526,6 +529,9 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"expectile={a.expectile} must be in (0, 1)")
     if a.q_heads not in (1, 2):
         raise ConfigError(f"q_heads={a.q_heads} is not valid; choose one of: 1, 2")
+    if not a.in_sample_target and not (a.o_network and a.b_reg_coef > 0):
+        raise ConfigError("in_sample_target=false keeps O only for the B regulariser: it needs o_network=true "
+                          "and b_reg_coef > 0 (without them use fb or fbperl-light)")
     if a.b_reg_coef > 0 and not a.o_network:
         raise ConfigError("b_reg_coef > 0 needs o_network=true (its target uses O(s', z))")
     if a.b_reg_coef > 0 and a.batch_size < a.z_dim:

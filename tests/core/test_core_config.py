@@ -154,6 +154,13 @@ def test_b_regulariser_refuses_bf16_autocast():
     assert resolve_config("fbperl-light", overrides=["autocast=bf16"]).train.autocast == "bf16"
 
 
+@pytest.mark.parametrize("agent_name, overrides", [("fbperl-light", []), ("fbperl-reg", ["b_reg_coef=0"])])
+def test_fbs_own_target_with_o_needs_the_b_regulariser(agent_name, overrides):
+    with pytest.raises(ConfigError, match="in_sample_target=false keeps O only for the B regulariser"):
+        resolve_config(agent_name, overrides=["in_sample_target=false", *overrides])
+    assert resolve_config("fbperl-reg", overrides=["in_sample_target=false"]).agent.in_sample_target is False
+
+
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-light", "fbperl-reg"])
 def test_to_dict_from_dict_round_trip(agent_name):
     cfg = resolve_config(agent_name, overrides=["net=small", "lr=3e-4", "seed=7", "f_tokens=2", "compile=true"])

@@ -103,6 +103,27 @@ def test_o_losses_give_f_no_gradient():
     assert grad_norm(value) > 0
 
 
+def test_without_the_in_sample_target_fbperl_reg_bootstraps_with_fbs_own_target_and_o_only_regularises():
+    """in_sample_target=false: T = F^-(s', clip(pi(s', z) + noise), z)^T B^-(s'), O does not enter it."""
+    agent = build("fbperl-reg", in_sample_target=False)
+    model, batch = agent.model, make_batch()
+    z = agent.sample_z(batch.next_obs)
+    noise = agent._target_noise(batch.next_obs)
+    assert noise is not None and noise.shape == (BATCH, ACTION_DIM)  # TD3 smoothing, as in fb
+    with torch.no_grad():
+        target = agent._target_measure(batch.next_obs, z, noise, batch.next_obs)
+        action = (model.actor(batch.next_obs, z) + (0.2 * noise).clamp(-0.3, 0.3)).clamp(-1, 1)
+        by_hand = agent.target_forward(batch.next_obs, action, z).min(0).values @ agent.target_backward(batch.next_obs).T
+        torch.nn.init.constant_(next(agent.in_sample_value.parameters()), 3.0)  # O changed: the target is not
+        again = agent._target_measure(batch.next_obs, z, noise, batch.next_obs)
+    torch.testing.assert_close(target, by_hand)
+    torch.testing.assert_close(again, target)
+    literal = build("fbperl-reg")
+    assert literal._target_noise(batch.next_obs) is None  # thesis-literal: O(s', z) needs no target action
+    metrics = agent.update(batch)
+    assert {"o_loss", "b_reg_loss"} <= set(metrics)  # O still trains, for the B regulariser's bootstrap
+
+
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-reg"])
 def test_targets_get_no_gradient_and_move_by_polyak_only(agent_name):
     agent = build(agent_name)

@@ -197,9 +197,13 @@ class FBAgent:
     def _discount(self, batch: Batch) -> torch.Tensor:
         return transition_discount(batch, self.cfg.agent.discount, self.device)
 
+    def _uses_in_sample_target(self) -> bool:
+        """True when O(s', z), not F^-(s', pi(s', z), z), bootstraps the FB target (FB-PERL-regularized)."""
+        return self.in_sample_value is not None and self.cfg.agent.in_sample_target
+
     def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
         """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
-        if self.in_sample_value is not None or self.model.spec.discrete:
+        if self._uses_in_sample_target() or self.model.spec.discrete:
             return None
         shape = (next_obs.shape[0], self.model.spec.action_dim)
         return torch.randn(shape, generator=self.generator, device=self.device)
@@ -207,10 +211,10 @@ class FBAgent:
     def _target_measure(self, next_obs: torch.Tensor, z: torch.Tensor, noise: torch.Tensor | None,
                         measure_obs: torch.Tensor) -> torch.Tensor:
         """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(u_j), min over heads, u = the states B reads (s' unless
-        ``measure_state=segment``); O(s', z) replaces F^- with an O network."""
+        ``measure_state=segment``); O(s', z) replaces F^- with an O network (unless ``in_sample_target=false``)."""
         a = self.cfg.agent
         target_b = self.target_backward(measure_obs)
-        if self.in_sample_value is not None:
+        if self._uses_in_sample_target():
             return self.in_sample_value(next_obs, z) @ target_b.T
         if self.model.spec.discrete:
             return self._discrete_target_measure(next_obs, z, target_b)
