@@ -27,6 +27,9 @@ datasets:
   narrow_held:
     path: "{sweep_dir}/data/{domain}-random-hold25-start-100k"
     collect: {algo: random, transitions: 100000, seed: 0, episode_length: 1000, options: {hold: 25}}
+  narrow_hold100:  # the same from the start, actions held 100 steps: 86.5 / 8.7 / 3.7 / 1.0 % of states TL / TR / BL / BR
+    path: "{sweep_dir}/data/{domain}-random-hold100-start-100k"
+    collect: {algo: random, transitions: 100000, seed: 0, episode_length: 1000, options: {hold: 100}}
 sizes: [full]
 seeds: [0, 1, 2]
 overrides:
@@ -62,8 +65,10 @@ variants:
   tau099: {expectile: 0.99}
   fbtarget: {in_sample_target: false}  # FB's own target F^-(s', pi(s'), z)^T B^-; O only bootstraps the B regulariser
   fbtarget_breg001: {in_sample_target: false, b_reg_coef: 0.01}
+  fbtarget_ridge: {in_sample_target: false, b_reg_ridge: 0.1}
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge]}
+  - {dataset: [narrow_hold100], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, tau09, tau099, fbtarget, fbtarget_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1
