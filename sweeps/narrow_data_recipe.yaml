@@ -66,8 +66,9 @@ variants:
   fbtarget: {in_sample_target: false}  # FB's own target F^-(s', pi(s'), z)^T B^-; O only bootstraps the B regulariser
   fbtarget_breg001: {in_sample_target: false, b_reg_coef: 0.01}
   fbtarget_ridge: {in_sample_target: false, b_reg_ridge: 0.1}
+  fbtarget_bdetach: {in_sample_target: false, b_reg_detach_reward: true}  # B kept orthonormal (no gradient through the inverse)
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge, fbtarget_bdetach]}
   - {dataset: [narrow_hold100], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, tau09, tau099, fbtarget, fbtarget_breg001]}
 resources:
   cpus_per_run: 1

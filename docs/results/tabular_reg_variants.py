@@ -39,6 +39,7 @@ VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
     "tau099": ("fbperl-reg", {"b_reg_ridge": 1e-3, "expectile": 0.99}),
     "fbtarget": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False}),
     "fbtarget_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False, "b_reg_coef": 0.01}),
+    "fbtarget_ridge": ("fbperl-reg", {"b_reg_ridge": 0.1, "in_sample_target": False}),
     "fbtarget_bdetach": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False, "b_reg_detach_reward": True}),
 }
 
