@@ -201,6 +201,10 @@ class FBAgent:
         """True when O(s', z), not F^-(s', pi(s', z), z), bootstraps the FB target (FB-PERL-regularized)."""
         return self.in_sample_value is not None and self.cfg.agent.in_sample_target
 
+    def _reads_next_o(self) -> bool:
+        """True when the FB step needs O(s', z): for the in-sample target or the B regulariser's bootstrap."""
+        return self.in_sample_value is not None and (self.cfg.agent.in_sample_target or self.cfg.agent.b_reg_coef > 0)
+
     def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
         """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
         if self._uses_in_sample_target() or self.model.spec.discrete:
@@ -209,13 +213,14 @@ class FBAgent:
         return torch.randn(shape, generator=self.generator, device=self.device)
 
     def _target_measure(self, next_obs: torch.Tensor, z: torch.Tensor, noise: torch.Tensor | None,
-                        measure_obs: torch.Tensor) -> torch.Tensor:
+                        measure_obs: torch.Tensor, next_o: torch.Tensor | None = None) -> torch.Tensor:
         """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(u_j), min over heads, u = the states B reads (s' unless
-        ``measure_state=segment``); O(s', z) replaces F^- with an O network (unless ``in_sample_target=false``)."""
+        ``measure_state=segment``); O(s', z) replaces F^- with an O network (unless ``in_sample_target=false``),
+        read from ``next_o`` where the caller has it."""
         a = self.cfg.agent
         target_b = self.target_backward(measure_obs)
         if self._uses_in_sample_target():
-            return self.in_sample_value(next_obs, z) @ target_b.T
+            return (self.in_sample_value(next_obs, z) if next_o is None else next_o) @ target_b.T
         if self.model.spec.discrete:
             return self._discrete_target_measure(next_obs, z, target_b)
         next_action = self.model.actor(next_obs, z)
@@ -276,7 +281,9 @@ class FBAgent:
             backward = self.model.backward_map(measure_obs)  # (b, d); measure_obs is next_obs here
             z = torch.where(use_backward, backward.detach()[perm], gaussian)
         with torch.no_grad(), self._autocast():
-            target_measure = self._target_measure(next_obs, z, noise, measure_obs).float()
+            # O(s', z) once, for the in-sample target and the B regulariser's (stop-gradient) bootstrap
+            next_o = self.in_sample_value(next_obs, z) if self._reads_next_o() else None
+            target_measure = self._target_measure(next_obs, z, noise, measure_obs, next_o).float()
         with self._autocast():
             action = self.model.encode_action(action)
             forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
@@ -292,11 +299,12 @@ class FBAgent:
                    "ortho_diag": ortho_diag.detach()}
         f_dot_z = losses.min_over_heads((forward.float() * z).sum(-1))  # (b,)
         if self.in_sample_value is not None:
-            total = total + self._in_sample_terms(obs, next_obs, z, forward, f_dot_z, backward, discount, metrics)
+            total = total + self._in_sample_terms(obs, next_o, z, forward, f_dot_z, backward, discount, metrics)
         return total, metrics, forward, backward, f_dot_z, z
 
-    def _in_sample_terms(self, obs, next_obs, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
-        """Expectile loss for O on dataset actions, and the implicit-reward B regulariser."""
+    def _in_sample_terms(self, obs, next_o, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+        """Expectile loss for O on dataset actions, and the implicit-reward B regulariser (``next_o`` = O(s', z),
+        computed without a graph: the regulariser treats it as a constant)."""
         a = self.cfg.agent
         o_vector = self.in_sample_value(obs, z)
         o_dot_z = (o_vector * z).sum(-1)
@@ -309,7 +317,7 @@ class FBAgent:
             metrics["o_orthogonal_loss"] = o_orth.detach()
             term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
-            next_o_dot_z = (self.in_sample_value(next_obs, z) * z).sum(-1)
+            next_o_dot_z = (next_o.float() * z).sum(-1)
             b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge,
                                               a.b_reg_detach_reward)
             metrics["b_reg_loss"] = b_reg.detach()
