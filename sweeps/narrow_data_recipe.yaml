@@ -67,8 +67,9 @@ variants:
   fbtarget_breg001: {in_sample_target: false, b_reg_coef: 0.01}
   fbtarget_ridge: {in_sample_target: false, b_reg_ridge: 0.1}
   fbtarget_bdetach: {in_sample_target: false, b_reg_detach_reward: true}  # B kept orthonormal (no gradient through the inverse)
+  fbtarget_bdetach_breg001: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01}  # controllable_agent's implicit-reward Q-loss: detached, weight 0.01
 exclude:
-  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge, fbtarget_bdetach]}
+  - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge, fbtarget_bdetach, fbtarget_bdetach_breg001]}
   - {dataset: [narrow_hold100], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, tau09, tau099, fbtarget, fbtarget_breg001]}
 resources:
   cpus_per_run: 1
