@@ -10,15 +10,20 @@
 # every episode from the task's top-left start, 100k transitions (seed 0). Measured: 96.3 % of its states are in
 # the top-left room, 2.9 % top-right, 0.8 % bottom-left, none bottom-right (the recipe's own data, from rest
 # anywhere: 26 / 19 / 27 / 29 %).
+# A second dataset holds each action 100 steps (`narrow_hold100`: 86.5 / 8.7 / 3.7 / 1.0 % of states TL / TR / BL / BR),
+# so that every room is in the data.
 # Agents: `fb`, `vcfb`, `mcfb`, `fbperl-light` as they are (variant `base`), and `fbperl-reg` thesis-literal
 # (`base`) and ablated: O regressed on F orthogonally to z as well (`o_orth`), the B regulariser weighted 0.01
 # (`breg001`) or off (`breg0`: O's in-sample FB target alone), its implicit reward detached (`bdetach`), `o_orth`
 # with `breg001`, a ridge of 0.1 before the inverse (`ridge`; round 22 of docs/results/maze_recipe.md: the only
 # fbperl-reg setting off the floor on the broad recipe), O's expectile at 0.9 and 0.99 (`tau09`, `tau099`; 0.7 is
-# the thesis's). 39 runs. Measured per run, two at a time on the 2-core Intel VM beside other work: fb 12-16
-# minutes, fbperl-reg 19-29 minutes. Run so far (docs/results/narrow_data_recipe.md): fb and ridge, 3 seeds; base,
-# o_orth, breg001, breg0, bdetach and o_orth_breg001, seed 0 (a pilot: this file with `agents: [fbperl-reg]`,
-# `seeds: [0]` and the same --out, which the full file then completes).
+# the thesis's), and FB's own target F(s', pi(s'), z) with O kept for the regulariser only (`in_sample_target:
+# false`): alone (`fbtarget`), with the regulariser at 0.01, with the ridge, detached, and detached at 0.01
+# (`fbtarget_*`). The hold-100 data runs fb, fbperl-light, vcfb, mcfb and the fbperl-reg variants base, ridge and
+# fbtarget_ridge / _bdetach / _bdetach_breg001 (78 runs in all). Measured per run, two at a time on the 2-core
+# Intel VM: fb 12-16 minutes, fbperl-light ~25, fbperl-reg 17-29. What has run, with results:
+# docs/results/narrow_data_recipe.md (pilots: this file with fewer agents, seeds and variants excluded, and the
+# same --out, which the full file then completes).
 name: narrow_data_recipe
 description: regulariser study on the maze recipe - fb, vcfb, mcfb, fbperl-light and fbperl-reg ablations on narrow held-random data from the start, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]  # run in this order: the issue's question first
@@ -27,7 +32,7 @@ datasets:
   narrow_held:
     path: "{sweep_dir}/data/{domain}-random-hold25-start-100k"
     collect: {algo: random, transitions: 100000, seed: 0, episode_length: 1000, options: {hold: 25}}
-  narrow_hold100:  # the same from the start, actions held 100 steps: 86.5 / 8.7 / 3.7 / 1.0 % of states TL / TR / BL / BR
+  narrow_hold100:
     path: "{sweep_dir}/data/{domain}-random-hold100-start-100k"
     collect: {algo: random, transitions: 100000, seed: 0, episode_length: 1000, options: {hold: 100}}
 sizes: [full]
@@ -71,6 +76,7 @@ variants:
 exclude:
   - {agent: [fb, vcfb, mcfb, fbperl-light], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, ridge, tau09, tau099, fbtarget, fbtarget_breg001, fbtarget_ridge, fbtarget_bdetach, fbtarget_bdetach_breg001]}
   - {dataset: [narrow_hold100], variant: [o_orth, breg001, breg0, bdetach, o_orth_breg001, tau09, tau099, fbtarget, fbtarget_breg001]}
+  - {dataset: [narrow_held], variant: [fbtarget_bdetach_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1

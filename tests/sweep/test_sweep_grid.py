@@ -132,6 +132,21 @@ def test_narrow_data_sweep_ablates_fbperl_reg_only_on_each_domains_narrow_datase
     assert resolved[("walker", "base")].arch.b_input == "observation"
 
 
+def test_narrow_recipe_sweep_runs_the_fb_target_ablations_on_both_narrow_datasets(tmp_path):
+    specs = expand(load_sweep(REPO / "sweeps" / "narrow_data_recipe.yaml"), tmp_path, data_root=tmp_path)
+    assert len(specs) == 78  # (4 baselines + 13 fbperl-reg variants) + (4 + 5) on the two datasets, 3 seeds each
+    reg = {(s.dataset, s.variant) for s in specs if s.agent == "fbperl-reg"}
+    assert {v for d, v in reg if d == "narrow_hold100"} == {"base", "ridge", "fbtarget_ridge", "fbtarget_bdetach",
+                                                           "fbtarget_bdetach_breg001"}
+    assert len({v for d, v in reg if d == "narrow_held"}) == 13
+    resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain)
+                for s in specs if s.agent == "fbperl-reg" and s.seed == 0 and s.dataset == "narrow_hold100"}
+    assert resolved["base"].agent.in_sample_target and resolved["base"].agent.b_reg_coef == 1.0
+    reference = resolved["fbtarget_bdetach_breg001"].agent
+    assert (reference.in_sample_target, reference.b_reg_detach_reward, reference.b_reg_coef) == (False, True, 0.01)
+    assert resolved["fbtarget_ridge"].agent.b_reg_ridge == 0.1 and resolved["base"].agent.transition_steps == 20
+
+
 def test_collect_start_is_one_name_or_per_domain():
     from fbperl.sweep.datasets import start_for
 
