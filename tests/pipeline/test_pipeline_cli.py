@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from fbperl.cli import main
+from fbperl.train.guard import DivergenceGuard
 from tests.pipeline.conftest import TINY
 
 
@@ -105,6 +106,26 @@ def test_blowup_only_warns_by_default(maze_dataset, tmp_path):
     assert main(["train", "--agent", "fb", "--data", str(maze_dataset), "--out", str(run), "--no-progress", *TINY,
                  "steps=20", "eval_episodes=0", "blowup_factor=0.001"]) == 0
     assert pd.read_csv(run / "metrics.csv")["blowup"].max() == 1.0
+
+
+def test_guard_reports_a_b_regulariser_that_swamps_the_fb_loss():
+    guard = DivergenceGuard(discount=0.98, factor=100.0, warmup=2, b_reg_coef=0.01)
+    for _ in range(2):
+        assert guard.check({"fb_loss": 40.0, "b_reg_loss": 1e11}).regulariser is None  # warm-up: no scale yet
+    verdict = guard.check({"fb_loss": 40.0, "b_reg_loss": 1e11})  # 0.01 x 1e11 = 1e9 > 100 x 40
+    assert verdict.regulariser.startswith("b_reg_coef x B regulariser loss = 1e+09 > 100 x")
+    assert verdict.blowup is None  # the FB loss itself is sane
+    assert guard.check({"fb_loss": 40.0, "b_reg_loss": 3e5}).regulariser is None  # 3e3 < 4e3
+    assert DivergenceGuard(0.98, 100.0, warmup=0).check({"fb_loss": 40.0, "b_reg_loss": 1e11}).regulariser is None
+
+
+def test_a_swamping_b_regulariser_is_warned_about_once(maze_dataset, tmp_path, caplog):
+    run = tmp_path / "run"
+    with caplog.at_level("WARNING", logger="fbperl.train"):
+        assert main(["train", "--agent", "fbperl-reg", "--data", str(maze_dataset), "--out", str(run), "--no-progress",
+                     *TINY, "z_dim=16", "steps=80", "eval_episodes=0"]) == 0  # thesis-literal: 1e8-1e9 vs ~25
+    warnings = [r.getMessage() for r in caplog.records if "B regulariser swamps the FB loss" in r.getMessage()]
+    assert len(warnings) == 1 and "b_reg_ridge=0.1" in warnings[0] and "in_sample_target=false" in warnings[0]
 
 
 def test_nan_loss_stops_with_last_good_checkpoint(maze_dataset, tmp_path, capsys):

@@ -90,7 +90,8 @@ class Trainer:
                                                   evaluate_kwargs=self._evaluation_kwargs())
         self._in_flight_payload: dict | None = None  # the state at the step the helper is evaluating
         self._redo_payload: dict | None = None  # restored: a background evaluation a stop left unrecorded
-        self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor)
+        self.guard = DivergenceGuard(cfg.agent.discount, t.blowup_factor, b_reg_coef=cfg.agent.b_reg_coef)
+        self.regulariser_warned = False  # the regulariser warning is given once per process
         self.metrics_log = rundir.metrics_log(self.run_dir)
         self.eval_log = rundir.eval_log(self.run_dir)
         self.sinks = ScalarSinks(self.run_dir, tensorboard, wandb_project, cfg.to_dict())
@@ -253,6 +254,12 @@ class Trainer:
             bar.set_description_str(f"{self.cfg.agent_name} {self.domain} BLOW-UP")
             if self.cfg.train.stop_on_blowup:
                 self._diverged(message + " (stop_on_blowup=true)")
+        if verdict.regulariser and not self.regulariser_warned:
+            self.regulariser_warned = True
+            log.warning("at update %d the B regulariser swamps the FB loss (%s); the agent is unlikely to learn. "
+                        "Its exact covariance inverse inflates the implicit reward when B is near-singular: try "
+                        "b_reg_ridge=0.1, or in_sample_target=false with it (docs/results/narrow_data_recipe.md)",
+                        self.step, verdict.regulariser)
         self.metrics_log.write({"step": self.step, **values})
         self.sinks.scalars(self.step, values)
         bar.set_postfix(fb=f"{values.get('fb_loss', float('nan')):.3g}", q=f"{values.get('actor_q', float('nan')):.3g}",
