@@ -138,3 +138,16 @@ def test_stability_figure_from_the_runs_fz_abs_max(tmp_path, make_run, capsys):
     assert (out / "figures" / "stability_walker_rnd_10M.pdf").read_bytes()[:4] == b"%PDF"
     report = (out / "REPORT.md").read_text()
     assert "![Stability: max |F·z| over the training batch" in report and "figures/stability_walker_rnd_10M.png" in report
+
+
+@pytest.mark.parametrize("columns", [3, 10, 17])
+def test_every_agent_column_of_a_report_gets_its_own_colour(columns):
+    """Up to 20 columns (a report over many ablations) no two share a colour, and a column keeps its colour."""
+    from types import SimpleNamespace
+
+    from fbperl.report.plots import arm_colors
+
+    results = [SimpleNamespace(arm=(f"fbperl-reg:variant{i:02d}", "demo")) for i in range(columns)]
+    colors = arm_colors(results)
+    assert len(colors) == columns and len(set(colors.values())) == columns
+    assert arm_colors(list(reversed(results))) == colors

@@ -23,9 +23,11 @@ MAX_RETURN = 1000.0  # dm_control episode returns lie in [0, 1000]
 
 
 def arm_colors(results: list[GroupResult]) -> dict[str, tuple]:
-    """One colour per agent column, stable across every figure of a report."""
-    palette = plt.get_cmap("tab10").colors
-    return {arm_label(*arm): palette[i % len(palette)] for i, arm in enumerate(ordered_arms(r.arm for r in results))}
+    """One colour per agent column, stable across every figure of a report: tab10, or tab20 beyond 10 columns so
+    that no two columns share a colour up to 20 (a report over many ablations)."""
+    arms = ordered_arms(r.arm for r in results)
+    palette = plt.get_cmap("tab10" if len(arms) <= 10 else "tab20").colors
+    return {arm_label(*arm): palette[i % len(palette)] for i, arm in enumerate(arms)}
 
 
 def setting_stem(setting: tuple[str, str, int]) -> str:
