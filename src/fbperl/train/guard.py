@@ -44,7 +44,7 @@ class DivergenceGuard:
             verdict.blowup = f"|F.z| = {fz:.3g} > {self.q_limit:.3g} (blowup_factor / (1 - discount))"
         loss = metrics.get("fb_loss")
         if loss is not None:
-            if len(self.history) >= self.warmup:
+            if self.history and len(self.history) >= self.warmup:  # a running median needs one loss at least
                 scale = max(float(np.median(np.abs(self.history))), 1.0)
                 if abs(loss) > self.factor * scale and verdict.blowup is None:
                     verdict.blowup = f"FB loss = {loss:.3g} > {self.factor:g} x its running median magnitude {scale:.3g}"
