@@ -1,46 +1,68 @@
-# The CPU evidence study (docs/results/): FB vs VC-FB vs FB-PERL-light vs FB-PERL-regularized on
-# our own collected data, at a scale two CPU cores finish in about an hour.
+# The CPU evidence study (docs/results/README.md) at the recipe's budget: FB vs VC-FB vs FB-PERL-light vs
+# FB-PERL-regularized (thesis-literal) on our own collected data, maze and walker, 3 seeds, one machine.
 #
-#   fbperl sweep sweeps/cpu_study.yaml --local --max-concurrent 2 --out runs/cpu_study   # ~1 h on 2 cores
+#   fbperl sweep sweeps/cpu_study.yaml --local --max-concurrent 2 --out runs/cpu_study   # ~3 h on 2 cores
 #   fbperl report runs/cpu_study --out docs/results/cpu_study
 #
-# Rerunning the first command skips finished runs and resumes interrupted ones from their last
-# checkpoint, so the study can be completed over several sittings.
+# Rerunning the first command skips finished runs and resumes interrupted ones from their last checkpoint,
+# so the study can be completed over several sittings. It replaces the 2000-update study
+# (sweeps/cpu_study_2k.yaml, docs/results/cpu_study_2k), whose maze rows were all at the floor.
 #
-# Grid: 4 agents x 2 domains x 2 datasets x 3 seeds = 48 runs.
-# Datasets: 100 000 transitions per (domain, collector), seed 0 -- 100 episodes, the smallest size at
-#   which both collectors give every task some reward signal; the maze's episodes start at rest in
-#   any room (`start: anywhere`), because from the task's top-left start 50-100k RND transitions
-#   stay almost entirely in that room and three of the four reach targets would never be seen.
-# Budget per run: net=demo (widths / 8), batch 256, 2000 updates, evaluated at 1000 and 2000 with
-#   5 episodes per task (maze goals: 2 each). Wall time per run and for the whole study, measured on
-#   the 2-core development machine with 2 runs at once, are in docs/results/README.md.
-# This is NOT the thesis's setting (10M ExoRL transitions, 13M-parameter networks, 1M updates on a GPU):
-#   it checks direction and sanity at small scale, not the published numbers.
+# Grid: 4 agents x 3 seeds x (maze on `held`, walker on `random`) = 24 runs.
+# Maze: the demo's data and FB's measured CPU recipe (the keys of the shipped `maze-cpu-tiles` config:
+#   input normalisation, B on the position, a tile-coded position for F and the actor, single Q, exact
+#   20-step transitions of the held actions, discount 0.97 per transition, acting with the network average
+#   from 8k updates), 16k updates, the same for every agent. 100k transitions of uniform-random actions held
+#   25 steps, episodes starting at rest anywhere (docs/results/maze_recipe.md, rounds 3-20).
+# Walker: the walker study's settings (sweeps/walker_cpu_study.yaml): 100k uniform-random transitions,
+#   20k updates.
+# Both: net=demo, batch 256, no learning-rate schedule, no dropout (at these budgets they only cost).
+# fbperl-reg is the thesis-literal agent (in-sample target, B regulariser weight 1); its variants are in
+#   sweeps/maze_reg_recipe.yaml and sweeps/narrow_data_recipe.yaml.
+# This is NOT the thesis's setting (10M ExoRL transitions, 13M-parameter networks, 1M updates on a GPU).
 name: cpu_study
-description: CPU study - fb, vcfb, fbperl-light, fbperl-reg on 100k RND/random data, maze + walker, 3 seeds
+description: CPU study at the recipe budget - fb, vcfb, fbperl-light, fbperl-reg; maze (held random, 16k updates) + walker (random, 20k updates), 3 seeds
 agents: [fb, vcfb, fbperl-light, fbperl-reg]
 domains: [point_mass_maze, walker]
 datasets:
-  rnd:
-    path: "{sweep_dir}/data/{domain}-rnd-100k"
-    collect: {algo: rnd, transitions: 100000, seed: 0, start: {point_mass_maze: anywhere}}
+  held:
+    path: "{sweep_dir}/data/{domain}-random-hold25-anywhere-100k-seed0"
+    collect: {algo: random, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 25}}
   random:
     path: "{sweep_dir}/data/{domain}-random-100k"
-    collect: {algo: random, transitions: 100000, seed: 0, start: {point_mass_maze: anywhere}}
+    collect: {algo: random, transitions: 100000, seed: 0}
 sizes: [full]
 seeds: [0, 1, 2]
+exclude: [{domain: point_mass_maze, dataset: random}, {domain: walker, dataset: held}]
 overrides:
   net: demo
-  steps: 2000
   batch_size: 256
-  scheduler_period: 2000
-  log_every: 100
-  checkpoint_every: 500
-  eval_every: 1000
-  eval_episodes: 5
+  lr_scheduler: none
+  f_dropout: 0.0
   z_inference_states: 10000
   device: cpu
+domain_overrides:
+  point_mass_maze:  # = src/fbperl/configs/maze-cpu-tiles.yaml
+    obs_norm: true
+    b_input: goal
+    f_tiles: 12
+    q_heads: 1
+    polyak: 0.01
+    lr_actor: 1.0e-3
+    transition_steps: 20
+    discount: 0.97
+    acting_average_from: 8000
+    steps: 16000
+    log_every: 1000
+    checkpoint_every: 4000
+    eval_every: 8000
+    eval_episodes: 6
+  walker:
+    steps: 20000
+    log_every: 500
+    checkpoint_every: 5000
+    eval_every: 5000
+    eval_episodes: 5
 resources:
   cpus_per_run: 1
-  max_retries: 2
+  max_retries: 1

@@ -1,6 +1,6 @@
 """One compact table of a report's domain aggregates over seeds x tasks: mean [95% CI] and IQM [95% CI].
 
-    python docs/results/summarise.py docs/results/cpu_study/summary.csv [--variant final|best]
+    python docs/results/summarise.py docs/results/cpu_study_2k/summary.csv [--variant final|best]
 """
 
 from __future__ import annotations

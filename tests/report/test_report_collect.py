@@ -127,6 +127,8 @@ def test_no_runs_found_is_an_error_naming_the_folder(tmp_path):
     ("100000,stand,reward,0\n", r"line 2: 4 fields, expected 6"),
     ("x,stand,reward,0,1.0,\n", r"line 2: step 'x' is not a number"),
     ("100000,stand,reward,0,nan,\n", r"line 2: return is nan"),
+    ("100000,goal:top_left,goal,0,1.0,0.5\n", r"line 2: success '0.5' is not 0 or 1"),
+    ("100000,goal:top_left,goal,0,1.0,yes\n", r"line 2: success 'yes' is not a number"),
 ])
 def test_corrupt_eval_csv_names_file_and_line(make_run, line, message):
     run_dir = make_run("r")

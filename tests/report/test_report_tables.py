@@ -144,3 +144,56 @@ def test_included_partial_runs_are_marked(tmp_path, make_run):
     groups, _ = group_runs(load_runs([tmp_path / "runs"]), include_partial=True)
     table = per_dataset_table(summarise_groups(groups, reps=20), "rnd", 10_000_000, "best", ThesisLookup(["none"]))
     assert table.columns[2] == "fb†" and any("includes partial runs" in note for note in table.notes)
+
+
+MAZE_GOALS = ("goal:top_left", "goal:bottom_right", "goal_anywhere:top_left", "goal_anywhere:bottom_right")
+# episode 0 / episode 1 returns > 500 (a success in conftest's eval.csv) per (goal, seed) at the last step
+GOAL_HITS = {("goal:top_left", 0): (1, 1), ("goal:top_left", 1): (1, 0), ("goal:bottom_right", 0): (0, 0),
+             ("goal:bottom_right", 1): (0, 1), ("goal_anywhere:top_left", 0): (1, 1),
+             ("goal_anywhere:top_left", 1): (1, 1), ("goal_anywhere:bottom_right", 0): (0, 0),
+             ("goal_anywhere:bottom_right", 1): (0, 0)}
+
+
+def goal_score(task, step, seed, episode):
+    if task in MAZE_GOALS:  # every goal succeeds before the last step: only the last one may count
+        return 900.0 if step < 300_000 or GOAL_HITS[(task, seed)][episode] else 100.0
+    return 300.0
+
+
+def test_goal_success_is_the_final_success_rate_over_runs_and_goals_per_kind(tmp_path, make_run):
+    from fbperl.report.tables import goal_success_table
+
+    reach = ("reach_top_left", "reach_top_right", "reach_bottom_left", "reach_bottom_right")
+    for agent in ("fb", "hilp"):
+        for seed in (0, 1):
+            make_run(f"{agent}_{seed}", agent=agent, domain="point_mass_maze", seed=seed, dataset="maze_rnd",
+                     tasks=reach + MAZE_GOALS, score=goal_score if agent == "fb" else (lambda *a: 900.0))
+    make_run("walker_0", domain="walker", seed=0)  # no goals: no row
+    groups, _ = group_runs(load_runs([tmp_path / "runs"]))
+    fb = next(g for g in groups if g.key.agent == "fb")
+    assert fb.tasks == list(reach)  # goals stay out of the score tables
+    assert fb.goals("goal:") == ["goal:bottom_right", "goal:top_left"]
+    np.testing.assert_array_equal(fb.goal_success_matrix("goal:"), [[0.0, 1.0], [0.5, 0.5]])
+    results = summarise_groups(groups, reps=50)
+    stats = {r.key.agent: r.goal_stats for r in results if r.key.domain == "point_mass_maze"}
+    assert stats["fb"]["goal:"].mean == pytest.approx(50.0) and stats["fb"]["goal_anywhere:"].mean == pytest.approx(50.0)
+    assert stats["hilp"]["goal:"].mean == pytest.approx(100.0)
+    assert not next(r for r in results if r.key.domain == "walker").goal_stats
+    table = goal_success_table(results)
+    assert table.columns == ["Domain", "Dataset", "Size", "Goals", "fb", "hilp"]
+    assert [row[3] for row in table.rows] == ["goals from the task's start", "goals from random starts"]
+    assert table.rows[0][:3] == ["point_mass_maze", "rnd", "10M"] and table.rows[1][:3] == ["", "", ""]
+    assert table.rows[0][4].startswith("50.0 [") and table.rows[0][5] == "100.0 [100.0, 100.0]"
+    records = [r for r in summary_records(results, ThesisLookup(["none"])) if r["level"] == "goals"]
+    assert {(r["agent"], r["task"], r["mean"]) for r in records} == {
+        ("fb", "goals from the task's start (success %)", 50.0), ("fb", "goals from random starts (success %)", 50.0),
+        ("hilp", "goals from the task's start (success %)", 100.0), ("hilp", "goals from random starts (success %)", 100.0)}
+    assert goal_success_table([r for r in results if r.key.domain == "walker"]) is None
+    from fbperl.report.build import build_report
+
+    build_report([tmp_path / "runs"], tmp_path / "report", bootstrap_reps=20, thesis_tables=["none"])
+    page = (tmp_path / "report" / "REPORT.md").read_text()
+    assert "### Goal success (maze goals)" in page and "goals from random starts" in page
+    with open(tmp_path / "report" / "tables" / "goal_success.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {(r["agent"], r["goals"], float(r["mean"])) for r in rows} >= {("fb", "goals from random starts", 50.0)}

@@ -105,7 +105,8 @@ def test_missing_key_and_broken_yaml_through_the_cli(tmp_path, capsys):
 
 
 def test_shipped_sweep_files_expand(tmp_path):
-    counts = {"smoke.yaml": 4, "thesis_table_6_3.yaml": 45, "thesis_tables_6_4_6_5.yaml": 450, "cpu_study.yaml": 48}
+    counts = {"smoke.yaml": 4, "thesis_table_6_3.yaml": 45, "thesis_tables_6_4_6_5.yaml": 450, "cpu_study_2k.yaml": 48,
+              "cpu_study.yaml": 24}
     for name, count in counts.items():
         g = load_sweep(REPO / "sweeps" / name)
         specs = expand(g, tmp_path / g.name, data_root=tmp_path)
@@ -115,6 +116,25 @@ def test_shipped_sweep_files_expand(tmp_path):
     assert {s.agent for s in specs if s.size == 10_000_000} == {"fb", "vcfb", "mcfb", "hilp", "fbperl-light"}
     thesis = resolve_config("fbperl-light", overrides=specs[-1].config_overrides())
     assert (thesis.net, thesis.train.steps) == ("thesis", 1_000_000)
+
+
+def test_cpu_study_trains_every_agent_on_the_maze_recipe_and_the_walker_studys_settings(tmp_path):
+    specs = expand(load_sweep(REPO / "sweeps" / "cpu_study.yaml"), tmp_path, data_root=tmp_path)
+    assert {(s.domain, s.dataset) for s in specs} == {("point_mass_maze", "held"), ("walker", "random")}
+    assert {(s.agent, s.domain): sorted(t.seed for t in specs if (t.agent, t.domain) == (s.agent, s.domain))
+            for s in specs} == {(a, d): [0, 1, 2] for a in ("fb", "vcfb", "fbperl-light", "fbperl-reg")
+                                for d in ("point_mass_maze", "walker")}
+    recipe = yaml.safe_load((REPO / "src" / "fbperl" / "configs" / "maze-cpu-tiles.yaml").read_text())
+    for spec in specs:
+        cfg = resolve_config(spec.agent, overrides=spec.config_overrides(), domain=spec.domain)
+        assert (cfg.net, cfg.agent.batch_size, cfg.train.device) == ("demo", 256, "cpu")
+        if spec.domain == "point_mass_maze":  # the shipped FB recipe, key for key, and 16k updates
+            tiles = resolve_config(spec.agent, overrides=[f"{k}={v}" for k, v in recipe.items()], domain=spec.domain)
+            assert (cfg.agent, cfg.arch) == (tiles.agent, tiles.arch) and cfg.train.steps == 16_000
+        else:
+            assert cfg.train.steps == 20_000 and not cfg.arch.obs_norm
+    reg = resolve_config("fbperl-reg", overrides=specs[-1].config_overrides(), domain="walker").agent
+    assert reg.in_sample_target and reg.b_reg_coef == 1.0  # the thesis-literal agent
 
 
 def test_narrow_data_sweep_ablates_fbperl_reg_only_on_each_domains_narrow_dataset(tmp_path):
@@ -150,7 +170,7 @@ def test_narrow_recipe_sweep_runs_the_fb_target_ablations_on_both_narrow_dataset
 def test_collect_start_is_one_name_or_per_domain():
     from fbperl.sweep.datasets import start_for
 
-    study = load_sweep(REPO / "sweeps" / "cpu_study.yaml")
+    study = load_sweep(REPO / "sweeps" / "cpu_study_2k.yaml")
     recipes = {entry.name: entry.collect for entry in study.datasets}
     assert start_for(recipes["rnd"], "point_mass_maze") == "anywhere" and start_for(recipes["rnd"], "walker") == "default"
     assert start_for({"start": "anywhere"}, "walker") == "anywhere" and start_for({}, "walker") == "default"

@@ -24,7 +24,7 @@ from fbperl.report.reference import ThesisLookup
 from fbperl.report.render import Table, write_table
 from fbperl.report.stats import DEFAULT_REPS
 from fbperl.report.summary import GroupResult, summarise_groups, summary_records
-from fbperl.report.tables import dataset_average_table, per_dataset_table, statistics_table
+from fbperl.report.tables import dataset_average_table, goal_success_table, per_dataset_table, statistics_table
 
 log = logging.getLogger("fbperl.report")
 
@@ -108,7 +108,8 @@ def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, i
 
 def build_tables(results: list[GroupResult], lookup: ThesisLookup) -> list[Table]:
     """Table 6.3 layout per (dataset, size) and variant (best first, as the thesis), Tables 6.4/6.5
-    layout per size when it has several datasets, and one statistics table per setting."""
+    layout per size when it has several datasets, one statistics table per setting, and the goal-success
+    table where runs evaluated maze goals."""
     tables = []
     dataset_sizes = sorted({(r.key.dataset, r.key.transitions) for r in results}, key=lambda d: (-d[1], d[0]))
     for dataset, transitions in dataset_sizes:
@@ -120,7 +121,8 @@ def build_tables(results: list[GroupResult], lookup: ThesisLookup) -> list[Table
                 tables.append(dataset_average_table(results, transitions, variant, lookup))
     for setting in sorted({r.key.setting for r in results}):
         tables.append(statistics_table(results, setting))
-    return tables
+    goals = goal_success_table(results)
+    return tables + ([goals] if goals else [])
 
 
 def write_csv(path: Path, records: list[dict]) -> None:

@@ -1,7 +1,8 @@
 """Find run directories and load what the report needs from them (run.json, config.yaml, eval.csv).
 
 The score of a run on a task at an evaluation step is the mean return over that step's episodes:
-score(task, step) = (1/K) Σ_k return_k.
+score(task, step) = (1/K) Σ_k return_k. A maze goal entry (``goal:NAME``, ``goal_anywhere:NAME``) also
+has a success rate, success(goal, step) = (1/K) Σ_k success_k, from the ``success`` column.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import Any
 
 from fbperl.data.format import count_label
 from fbperl.errors import FbperlError
-from fbperl.rundir import EVAL_CSV, EVAL_COLUMNS, RUN_JSON, is_run_dir, read_config_data, read_run_json
+from fbperl.rundir import EVAL_CSV, EVAL_COLUMNS, RUN_JSON, is_goal_task, is_run_dir, read_config_data, read_run_json
 
 REQUIRED_RUN_KEYS = ("agent", "domain", "seed")
 REQUIRED_EVAL_COLUMNS = ("step", "task", "kind", "episode", "return")
@@ -61,6 +62,7 @@ class Run:
     dataset_checksum: str | None
     scores: dict[str, dict[int, float]] = field(default_factory=dict)
     task_kind: dict[str, str] = field(default_factory=dict)
+    success: dict[str, dict[int, float]] = field(default_factory=dict)  # goal -> step -> success rate in [0, 1]
 
     @property
     def last_eval_step(self) -> int | None:
@@ -135,25 +137,31 @@ def load_run(run_dir: Path) -> Run:
     )
     eval_csv = run_dir / EVAL_CSV
     if eval_csv.is_file():
-        run.scores, run.task_kind = read_eval_scores(eval_csv)
+        run.scores, run.task_kind, run.success = read_eval_scores(eval_csv)
     return run
 
 
-def read_eval_scores(path: Path) -> tuple[dict[str, dict[int, float]], dict[str, str]]:
-    """Mean return per (task, step) from eval.csv; a repeated (step, task, episode) keeps its last row."""
+def read_eval_scores(path: Path) -> tuple[dict[str, dict[int, float]], dict[str, str], dict[str, dict[int, float]]]:
+    """Mean return per (task, step), each task's kind, and the mean success per (goal, step) from eval.csv.
+
+    A repeated (step, task, episode) keeps its last row. Success is read for goal entries only, where the
+    ``success`` column is filled (0 or 1 per episode); a goal whose success is blank at a step has none there.
+    """
     returns: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
+    successes: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
     kinds: dict[str, str] = {}
     with open(path, newline="") as fh:
         reader = csv.reader(fh)
         header = next(reader, None)
         if header is None:
-            return {}, {}
+            return {}, {}, {}
         missing = [c for c in REQUIRED_EVAL_COLUMNS if c not in header]
         if missing:
             raise ReportInputError(
                 f"corrupt {path}: header lacks column(s) {', '.join(missing)} (expected {','.join(EVAL_COLUMNS)})"
             )
         column = {name: header.index(name) for name in REQUIRED_EVAL_COLUMNS}
+        success_column = header.index("success") if "success" in header else None
         for row in reader:
             if not row:
                 continue
@@ -166,10 +174,20 @@ def read_eval_scores(path: Path) -> tuple[dict[str, dict[int, float]], dict[str,
             task = row[column["task"]]
             returns[(task, step)][episode] = value
             kinds[task] = row[column["kind"]]
-    scores: dict[str, dict[int, float]] = defaultdict(dict)
-    for (task, step), by_episode in sorted(returns.items()):
-        scores[task][step] = math.fsum(by_episode.values()) / len(by_episode)
-    return dict(scores), kinds
+            if success_column is not None and is_goal_task(task) and row[success_column].strip():
+                hit = _parse_number(row[success_column], path, line, "success", float)
+                if hit not in (0.0, 1.0):
+                    raise ReportInputError(f"corrupt {path} line {line}: success {row[success_column]!r} is not 0 or 1")
+                successes[(task, step)][episode] = hit
+    return _episode_means(returns), kinds, _episode_means(successes)
+
+
+def _episode_means(values: dict[tuple[str, int], dict[int, float]]) -> dict[str, dict[int, float]]:
+    """(task, step) -> episode -> value  to  task -> step -> mean over the episodes."""
+    means: dict[str, dict[int, float]] = defaultdict(dict)
+    for (task, step), by_episode in sorted(values.items()):
+        means[task][step] = math.fsum(by_episode.values()) / len(by_episode)
+    return dict(means)
 
 
 def _parse_number(text: str, path: Path, line: int, column: str, kind: type) -> Any:

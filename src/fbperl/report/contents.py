@@ -54,7 +54,9 @@ FILE_NOTES = [
     "`tables/table_6.3_*`: Table 6.3 layout per dataset and size, `*_best` and `*_final` (Markdown, LaTeX booktabs, CSV).",
     "`tables/table_6.4_average_*`: Tables 6.4/6.5 layout, averaged over the datasets of one size.",
     "`tables/stats_*`: every statistic per domain, dataset and size.",
-    "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value.",
+    "`tables/goal_success`: maze goal success per kind of goal (from the task's start, from random starts), final, in %.",
+    "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value; "
+    "level `goals` rows hold the goal success in %.",
     "`runs.csv`: every run found, whether it was used, and why not.",
     "`figures/*.png`, `figures/*.pdf`: the figures above (`stability_*` only where the runs log `fz_abs_max`).",
 ]
@@ -118,6 +120,7 @@ def table_blocks(tables: list[Table]) -> list[Block]:
         ("Tables in the layout of thesis Table 6.3 (one dataset)", "table_6.3_"),
         ("Tables in the layout of thesis Tables 6.4 / 6.5 (averaged over datasets)", "table_6.4_"),
         ("Statistics per setting (mean, IQM, 95% CIs)", "stats_"),
+        ("Goal success (maze goals)", "goal_success"),
     ]
     blocks: list[Block] = [Heading("Tables")]
     for heading, prefix in sections:

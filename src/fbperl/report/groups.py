@@ -6,6 +6,10 @@ Partial runs are listed in the report and left out of the statistics unless ``in
 The "final" score of a run on a task is its score at the last evaluated step; the "best" score is
 max_t score(task, t) over the evaluated steps of that run (per seed and task, the thesis's Table 6.3
 convention).
+
+Maze goal entries (``goal:NAME``, ``goal_anywhere:NAME``) are kept out of the score tables; a group's goal
+success at its final step is reported per kind of goal: the (runs × goals) matrix of success rates of the
+goals every run of the group evaluated.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fbperl.report.collect import GroupKey, Run
-from fbperl.rundir import is_goal_task
+from fbperl.rundir import GOAL_ANYWHERE_PREFIX, GOAL_PREFIX, is_goal_task
 from fbperl.report.reference import TASK_ORDER
 
 VARIANTS = ("final", "best")
@@ -25,6 +29,10 @@ VARIANT_LABELS = {
     "best": "best during training (per seed and task: highest score over evaluated steps; thesis Table 6.3 convention)",
 }
 VARIANT_SHORT = {"final": "final", "best": "best-of-training"}
+GOAL_KINDS = {  # goal-entry prefix -> what the success rate is of
+    GOAL_PREFIX: "goals from the task's start",
+    GOAL_ANYWHERE_PREFIX: "goals from random starts",
+}
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,16 @@ class RunGroup:
         if variant == "best":
             return np.array([[run.best_score(t)[0] for t in self.tasks] for run in self.runs], dtype=float)
         raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
+
+    def goals(self, prefix: str) -> list[str]:
+        """The goal entries of one kind (``goal:`` or ``goal_anywhere:``) with a success rate in every run."""
+        common = set.intersection(*(set(run.success) for run in self.runs)) if self.runs else set()
+        return sorted(g for g in common if g.startswith(prefix))
+
+    def goal_success_matrix(self, prefix: str) -> np.ndarray:
+        """(runs × goals) matrix of success rates in [0, 1] at each run's last evaluation of the goal."""
+        goals = self.goals(prefix)
+        return np.array([[run.success[g][max(run.success[g])] for g in goals] for run in self.runs], dtype=float)
 
     def best_steps(self) -> np.ndarray:
         """(runs × tasks) matrix of the step at which each best score was reached."""

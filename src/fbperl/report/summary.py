@@ -1,28 +1,31 @@
 """Statistics of every group, both variants: the numbers every table, plot and CSV is drawn from.
 
 For a group with score matrix X (runs × tasks): per task m, mean_n X[n, m], std, IQM and 95% CIs;
-for the domain, rliable's aggregate mean and IQM over all of X (see ``stats.summarise_matrix``).
+for the domain, rliable's aggregate mean and IQM over all of X (see ``stats.summarise_matrix``). Goal
+success (maze): the same aggregates over the (runs × goals) matrix of final success rates, in percent.
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from tqdm import tqdm
 
-from fbperl.report.groups import VARIANTS, RunGroup
+from fbperl.report.groups import GOAL_KINDS, VARIANTS, RunGroup
 from fbperl.report.reference import AVERAGE_TASK, PER_DATASET_TABLES, ThesisLookup, thesis_size_class
 from fbperl.report.stats import DEFAULT_REPS, ScoreStats, summarise_matrix
 
 
 @dataclass
 class GroupResult:
-    """A group and its statistics: ``task_stats[variant][task]`` and ``domain_stats[variant]``."""
+    """A group and its statistics: ``task_stats[variant][task]``, ``domain_stats[variant]`` and
+    ``goal_stats[prefix]`` (final success rate in percent over runs × goals of one kind, where evaluated)."""
 
     group: RunGroup
     task_stats: dict[str, dict[str, ScoreStats]]
     domain_stats: dict[str, ScoreStats]
+    goal_stats: dict[str, ScoreStats] = field(default_factory=dict)
 
     @property
     def key(self):
@@ -46,7 +49,12 @@ def summarise_groups(
             per_task, domain = summarise_matrix(group.score_matrix(variant), reps=reps, seed=seed + 2 * index + offset)
             task_stats[variant] = dict(zip(group.tasks, per_task))
             domain_stats[variant] = domain
-        results.append(GroupResult(group, task_stats, domain_stats))
+        goal_stats = {}
+        for offset, prefix in enumerate(GOAL_KINDS):
+            if group.goals(prefix):
+                _, goal_stats[prefix] = summarise_matrix(100.0 * group.goal_success_matrix(prefix), reps=reps,
+                                                         seed=seed + 2 * len(groups) + 2 * index + offset)
+        results.append(GroupResult(group, task_stats, domain_stats, goal_stats))
     return results
 
 
@@ -56,26 +64,36 @@ def arm_label(agent: str, net: str) -> str:
 
 
 def summary_records(results: list[GroupResult], lookup: ThesisLookup) -> list[dict]:
-    """Long-format rows (group × variant × task, plus 'all tasks') with every statistic and the thesis match."""
+    """Long-format rows (group × variant × task, plus 'all tasks') with every statistic and the thesis match,
+    then the group's goal success per kind of goal (level ``goals``, final, in percent)."""
     records = []
     for result in results:
-        key = result.key
         for variant in VARIANTS:
             rows = [(t, "task", s) for t, s in result.task_stats[variant].items()]
             rows.append(("all tasks", "domain", result.domain_stats[variant]))
             for task, level, stats in rows:
-                records.append({
-                    "agent": key.agent, "net": key.net, "domain": key.domain, "dataset": key.dataset,
-                    "dataset_names": " ".join(sorted({r.dataset_name for r in result.group.runs})),
-                    "transitions": key.transitions, "task": task, "level": level, "variant": variant,
-                    "n_runs": stats.n_runs, "seeds": " ".join(map(str, result.group.seeds)),
-                    "partial_included": result.group.partial_included,
-                    "mean": stats.mean, "std": stats.std, "mean_ci_low": stats.mean_ci.low,
-                    "mean_ci_high": stats.mean_ci.high, "iqm": stats.iqm, "iqm_ci_low": stats.iqm_ci.low,
-                    "iqm_ci_high": stats.iqm_ci.high,
-                    **_thesis_match(result, task if level == "task" else AVERAGE_TASK, stats, lookup),
-                })
+                records.append({**_group_fields(result), "task": task, "level": level, "variant": variant,
+                                **_stats_fields(result, stats),
+                                **_thesis_match(result, task if level == "task" else AVERAGE_TASK, stats, lookup)})
+        for prefix, stats in result.goal_stats.items():
+            records.append({**_group_fields(result), "task": f"{GOAL_KINDS[prefix]} (success %)", "level": "goals",
+                            "variant": "final", **_stats_fields(result, stats)})
     return records
+
+
+def _group_fields(result: GroupResult) -> dict:
+    key = result.key
+    return {"agent": key.agent, "net": key.net, "domain": key.domain, "dataset": key.dataset,
+            "dataset_names": " ".join(sorted({r.dataset_name for r in result.group.runs})),
+            "transitions": key.transitions}
+
+
+def _stats_fields(result: GroupResult, stats: ScoreStats) -> dict:
+    return {"n_runs": stats.n_runs, "seeds": " ".join(map(str, result.group.seeds)),
+            "partial_included": result.group.partial_included,
+            "mean": stats.mean, "std": stats.std, "mean_ci_low": stats.mean_ci.low,
+            "mean_ci_high": stats.mean_ci.high, "iqm": stats.iqm, "iqm_ci_low": stats.iqm_ci.low,
+            "iqm_ci_high": stats.iqm_ci.high}
 
 
 def _thesis_match(result: GroupResult, task: str, stats: ScoreStats, lookup: ThesisLookup) -> dict:

@@ -1,5 +1,6 @@
 """Table layouts: the thesis's Table 6.3 (one dataset), Tables 6.4/6.5 (averaged over datasets), and the
-per-setting statistics table (mean, std, IQM and 95% stratified-bootstrap CIs).
+per-setting statistics table (mean, std, IQM and 95% stratified-bootstrap CIs), and the goal-success table
+(maze goals: final success rate in percent, mean over runs × goals with its 95% CI).
 
 Domain rows are means over tasks, ā = (1/M) Σ_m mean_m; the all-domains row is the mean of the
 domain rows. Δ = ours − thesis, by mean, or by IQM where the thesis printed an IQM.
@@ -12,7 +13,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 from fbperl.report.collect import transitions_label
-from fbperl.report.groups import VARIANT_LABELS, VARIANT_SHORT
+from fbperl.report.groups import GOAL_KINDS, VARIANT_LABELS, VARIANT_SHORT
 from fbperl.report.reference import (
     ALL, AVERAGE_TASK, DATASET_AVERAGE_TABLES, PER_DATASET_TABLES, ThesisEntry, ThesisLookup, thesis_size_class,
     thesis_table_info,
@@ -245,5 +246,45 @@ def statistics_table(results: list[GroupResult], setting: tuple[str, str, int]) 
         "the runs × tasks matrix; its std is over seeds of the per-seed mean over tasks. rliable's IQM trims "
         "⌊n/4⌋ values at each end, so with fewer than 4 seeds a task's IQM equals its mean.",
         f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
+    ]
+    return table
+
+
+def goal_success_table(results: list[GroupResult]) -> Table | None:
+    """Goal success per (domain, dataset, size) and kind of goal, one column per agent; None without goals."""
+    chosen = [r for r in results if r.goal_stats]
+    if not chosen:
+        return None
+    arms = ordered_arms(r.arm for r in chosen)
+    by_cell = {(r.key.setting, r.arm): r for r in chosen}
+    table = Table(name="goal_success", title="Goal success (maze goals, final): % of goal episodes that reach the goal",
+                  columns=["Domain", "Dataset", "Size", "Goals", *(arm_label(*a) for a in arms)], rows=[],
+                  label_columns=4)
+    settings = sorted({r.key.setting for r in chosen},
+                      key=lambda s: (ordered_domains([s[0]]), ordered_datasets([s[1]]), -s[2]))
+    for domain, dataset, transitions in settings:
+        table.rule_before.add(len(table.rows))
+        setting_labels = [domain, dataset, transitions_label(transitions)]
+        for prefix, label in GOAL_KINDS.items():
+            stats = {a: by_cell[((domain, dataset, transitions), a)].goal_stats.get(prefix)
+                     for a in arms if ((domain, dataset, transitions), a) in by_cell}
+            if not any(stats.values()):
+                continue
+            row = [*setting_labels, label]
+            setting_labels = ["", "", ""]  # the setting is named on its first row only
+            for arm in arms:
+                cell = stats.get(arm)
+                row.append("—" if cell is None else f"{fmt(cell.mean)} {fmt_interval(cell.mean_ci.low, cell.mean_ci.high)}")
+                table.records.append({"domain": domain, "dataset": dataset, "transitions": transitions, "goals": label,
+                                      "agent": arm_label(*arm), "n_runs": None if cell is None else cell.n_runs,
+                                      "mean": None if cell is None else cell.mean,
+                                      "ci_low": None if cell is None else cell.mean_ci.low,
+                                      "ci_high": None if cell is None else cell.mean_ci.high})
+            table.rows.append(row)
+    table.notes = [
+        "Per run, the success rate of each goal at the run's last evaluation (an episode succeeds when it ends "
+        "within the goal's radius); mean over runs × goals with a 95% stratified-bootstrap CI over runs (rliable). "
+        "Goals from the task's start begin where the reach tasks do; goals from random starts begin at rest at a "
+        "uniform free position (the playground's click-a-goal case).",
     ]
     return table
