@@ -3,7 +3,8 @@
 RUN/
   run.json          identity and status (below), rewritten atomically
   config.yaml       the fully resolved config
-  env.json          git commit, package versions, host, command line
+  env.json          git commit, package versions, host, CPU model and count (GPU name where CUDA is up),
+                    command line; ``resumed``: one entry (time, step, host, CPU, commit) per resume
   metrics.csv       step, <training scalars...>   (every `log_every` updates)
   eval.csv          step, task, kind, episode, return, success   (kind: reward | goal)
   checkpoints/      step_000100000.pt ..., best.pt, latest -> newest (text file with the name)
@@ -22,6 +23,7 @@ import csv
 import datetime as dt
 import json
 import math
+import os
 import platform
 import shutil
 import socket
@@ -131,6 +133,27 @@ def git_commit() -> str | None:
         return None
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what ``platform`` says), or ``unknown``."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                if line.lower().startswith("model name") and ":" in line:
+                    return " ".join(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine() -> dict[str, Any]:
+    """Where a run computes: host, CPU model and count, and the CUDA device when torch has one up."""
+    info: dict[str, Any] = {"host": socket.gethostname(), "cpu": cpu_model(), "cpu_count": os.cpu_count()}
+    torch = sys.modules.get("torch")  # never imported just for this
+    if torch is not None and torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name(torch.cuda.current_device())
+    return info
+
+
 def provenance() -> dict[str, Any]:
     versions = {}
     for name in PACKAGES:
@@ -139,7 +162,37 @@ def provenance() -> dict[str, Any]:
         except metadata.PackageNotFoundError:
             versions[name] = None
     return {"git_commit": git_commit(), "packages": versions, "python": sys.version.split()[0],
-            "platform": platform.platform(), "host": socket.gethostname(), "command": sys.argv}
+            "platform": platform.platform(), **machine(), "command": sys.argv}
+
+
+def record_resume(run_dir: Path, step: int) -> None:
+    """Add this resume (time, step it continues from, machine, commit) to env.json's ``resumed`` list."""
+    path = Path(run_dir) / ENV_JSON
+    try:
+        env = json.loads(path.read_text())
+    except (OSError, ValueError):
+        env = {}  # an older or damaged env.json: start a fresh record rather than fail the resume
+    if not isinstance(env, dict):
+        env = {}
+    env.setdefault("resumed", []).append({"at": _now(), "step": int(step), **machine(), "git_commit": git_commit()})
+    atomic_write_json(path, env)
+
+
+def read_machines(run_dir: Path) -> list[str]:
+    """The CPU models (and GPU names) a run computed on, first session first; [] when env.json does not say."""
+    try:
+        env = json.loads((Path(run_dir) / ENV_JSON).read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(env, dict):
+        return []
+    sessions = [env, *(e for e in env.get("resumed") or [] if isinstance(e, dict))]
+    found = []
+    for session in sessions:
+        name = " + ".join(str(session[k]) for k in ("cpu", "gpu") if session.get(k))
+        if name and name not in found:
+            found.append(name)
+    return found
 
 
 def prepare_run_dir(out_dir: Path, overwrite: bool) -> None:

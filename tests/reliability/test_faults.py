@@ -145,6 +145,9 @@ def test_resume_accepts_a_longer_run(capsys, unfinished_run):
     rc, err = cli(capsys, "train", "--resume", unfinished_run, "--no-progress")
     assert rc == 0, err
     assert json.loads((unfinished_run / "run.json").read_text())["steps_done"] == 50
+    env = json.loads((unfinished_run / "env.json").read_text())  # the first session's machine, then the resume's
+    assert env["cpu"] and env["cpu_count"] >= 1 and env["packages"]["torch"]
+    assert [(r["step"], r["cpu"]) for r in env["resumed"]] == [(20, env["cpu"])] and env["resumed"][0]["at"]
 
 
 def test_resume_of_a_checkpoint_without_a_recorded_config_still_fails_cleanly(capsys, unfinished_run):

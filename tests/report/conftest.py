@@ -43,6 +43,8 @@ def write_run(
     score: Callable[[str, int, int, int], float] = default_score,
     checksum: str = "abc",
     fz_abs_max: Callable[[int, int], float] | None = None,
+    cpu: str | None = None,
+    resumed_on: tuple[str, ...] = (),
 ) -> Path:
     """Write one run directory under ``root`` and return it (``fz_abs_max(step, seed)``: that metrics.csv column)."""
     run = root / name
@@ -56,6 +58,9 @@ def write_run(
         "failure": None, "started": "2025-01-01T00:00:00", "updated": "2025-01-01T01:00:00",
     }
     (run / "run.json").write_text(json.dumps(info))
+    if cpu is not None:  # env.json as training writes it: the first session's machine, then one entry per resume
+        (run / "env.json").write_text(json.dumps({"cpu": cpu, "cpu_count": 2, "host": "vm",
+                                                  "resumed": [{"step": 1, "cpu": c} for c in resumed_on]}))
     (run / "config.yaml").write_text(yaml.safe_dump({"agent_name": agent, "net": net, "train": {"seed": seed}}))
     kind = "goal" if domain == "point_mass_maze" else "reward"
     with open(run / "eval.csv", "w", newline="") as fh:

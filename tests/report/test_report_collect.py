@@ -9,6 +9,7 @@ import pytest
 
 from fbperl.report.collect import ReportInputError, find_run_dirs, load_run, load_runs, transitions_label
 from fbperl.report.groups import group_runs
+from fbperl.report.summary import summarise_groups
 
 
 def peaked_score(task, step, seed, episode):
@@ -182,3 +183,30 @@ def test_held_random_action_data_is_its_own_dataset_group(make_run, tmp_path):
     # rest=0 (newer datasets record it) is the same data as before the option; rests are other data
     assert sorted((g.key.dataset, len(g.runs)) for g in groups) == [("random", 1), ("random-hold25", 2),
                                                                      ("random-hold25-rest0.2", 1)]
+
+
+def test_seeds_on_different_cpus_are_flagged_and_every_machine_is_listed(make_run, tmp_path):
+    from fbperl.report.contents import machine_paragraph, run_records, runs_table
+
+    make_run("a0", seed=0, cpu="Intel Xeon")
+    make_run("a1", seed=1, cpu="AMD EPYC")
+    make_run("a2", seed=2, cpu="Intel Xeon", resumed_on=("Intel Xeon", "AMD EPYC"))
+    make_run("b0", agent="vcfb", seed=0, cpu="Intel Xeon")
+    make_run("b1", agent="vcfb", seed=1, cpu="Intel Xeon", resumed_on=("Intel Xeon",))
+    make_run("c0", agent="mcfb", seed=0)  # an env.json from before machines were recorded: none
+    runs = load_runs([tmp_path / "runs"])
+    assert {r.seed: r.machines for r in runs if r.key.agent == "fb"} == {
+        0: ["Intel Xeon"], 1: ["AMD EPYC"], 2: ["Intel Xeon", "AMD EPYC"]}
+    groups, issues = group_runs(runs)
+    mixed = [i for i in issues if "different machines" in i.reason]
+    assert [i.where.split(" ")[0] for i in mixed] == ["fb"] and not mixed[0].excluded
+    assert mixed[0].reason == ("seeds computed on different machines: AMD EPYC (seed 1); Intel Xeon (seed 0); "
+                               "Intel Xeon then AMD EPYC (seed 2)")
+    assert len(next(g for g in groups if g.key.agent == "fb").runs) == 3  # flagged, still used
+    text = machine_paragraph(runs).text
+    assert "AMD EPYC (1 run)" in text and "Intel Xeon (3 runs)" in text and "not recorded (1 run)" in text
+    assert "Intel Xeon then AMD EPYC (1 run)" in text
+    results = summarise_groups(groups, reps=10)
+    rows = {row[0]: row[-1] for row in runs_table(runs, results).rows}
+    assert rows == {"fb": "Intel Xeon; AMD EPYC", "vcfb": "Intel Xeon", "mcfb": "—"}
+    assert {r["seed"]: r["machines"] for r in run_records(runs, issues) if r["agent"] == "fb"}[2] == "Intel Xeon then AMD EPYC"

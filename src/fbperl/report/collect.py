@@ -18,7 +18,9 @@ from typing import Any
 
 from fbperl.data.format import count_label
 from fbperl.errors import FbperlError
-from fbperl.rundir import EVAL_CSV, EVAL_COLUMNS, RUN_JSON, is_goal_task, is_run_dir, read_config_data, read_run_json
+from fbperl.rundir import (
+    EVAL_CSV, EVAL_COLUMNS, RUN_JSON, is_goal_task, is_run_dir, read_config_data, read_machines, read_run_json,
+)
 
 REQUIRED_RUN_KEYS = ("agent", "domain", "seed")
 REQUIRED_EVAL_COLUMNS = ("step", "task", "kind", "episode", "return")
@@ -63,6 +65,7 @@ class Run:
     scores: dict[str, dict[int, float]] = field(default_factory=dict)
     task_kind: dict[str, str] = field(default_factory=dict)
     success: dict[str, dict[int, float]] = field(default_factory=dict)  # goal -> step -> success rate in [0, 1]
+    machines: list[str] = field(default_factory=list)  # CPU models (+ GPU) it computed on, from env.json
 
     @property
     def last_eval_step(self) -> int | None:
@@ -134,6 +137,7 @@ def load_run(run_dir: Path) -> Run:
         steps_total=_as_int(info.get("steps_total") or 0, run_dir / RUN_JSON, "steps_total"),
         dataset_name=dataset_name,
         dataset_checksum=info.get("dataset_checksum"),
+        machines=read_machines(run_dir),
     )
     eval_csv = run_dir / EVAL_CSV
     if eval_csv.is_file():

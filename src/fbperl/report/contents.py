@@ -73,6 +73,7 @@ def header_blocks(runs, issues, results, reps, seed, include_partial, lookup) ->
         Paragraph(f"**Partial runs: {len(partial)}**" + (f" ({fate}; listed below)." if partial else " — every run finished and reached its group's last step.")),
         Paragraph(f"**Final vs best.** *final* = {VARIANT_LABELS['final']}. *best* = {VARIANT_LABELS['best']}. "
                   "Every table comes in both variants and every figure shows both, labelled; the thesis's numbers are best-of-training."),
+        machine_paragraph(runs),
         Paragraph(f"**Statistics.** Mean and sample std (ddof 1) over seeds; IQM = 25% trimmed mean (rliable); 95% "
                   f"stratified-bootstrap percentile CIs over seeds computed with rliable ({reps} reps, seed {seed}). Domain "
                   "aggregates are rliable's over the runs × tasks matrix. Scores are raw returns (0–1000), not normalised."),
@@ -82,6 +83,16 @@ def header_blocks(runs, issues, results, reps, seed, include_partial, lookup) ->
             f"**Thesis.** Thesis columns come from Tables {', '.join(lookup.table_ids)} (first match in that order; "
             f"see `--thesis-table`). {thesis_document()['agent_map']['note']}"))
     return blocks
+
+
+def machine_paragraph(runs: list[Run]) -> Paragraph:
+    """Which machines the runs computed on (from each run's env.json), and how many runs on each."""
+    counts: dict[str, int] = defaultdict(int)
+    for run in runs:
+        counts[" then ".join(run.machines) or "not recorded"] += 1
+    listing = "; ".join(f"{name} ({n} run{'s' if n > 1 else ''})" for name, n in sorted(counts.items()))
+    return Paragraph(f"**Machines** (CPU model, and GPU where CUDA was used, from each run's `env.json`; "
+                     f"'then' = resumed on another): {listing}.")
 
 
 def partial_blocks(issues: list[RunIssue], include_partial: bool) -> list[Block]:
@@ -102,7 +113,7 @@ def runs_table(runs: list[Run], results: list[GroupResult]) -> Table:
     for run in runs:
         by_key[run.key].append(run)
     table = Table("runs", "Groups", ["Agent", "Net", "Domain", "Dataset", "Size", "Seeds used", "Seeds left out",
-                                     "Last eval step"], [], label_columns=5)
+                                     "Last eval step", "Machines"], [], label_columns=5)
     for key in sorted(by_key, key=lambda k: (k.setting, arm_sort_key((k.agent, k.net)))):
         members = sorted(by_key[key], key=lambda r: r.seed)
         steps = sorted({r.last_eval_step for r in members if r.last_eval_step is not None})
@@ -111,6 +122,7 @@ def runs_table(runs: list[Run], results: list[GroupResult]) -> Table:
             " ".join(str(r.seed) for r in members if r.path in used) or "—",
             " ".join(str(r.seed) for r in members if r.path not in used) or "—",
             " / ".join(map(str, steps)) or "—",
+            "; ".join(dict.fromkeys(m for r in members for m in r.machines)) or "—",
         ])
     return table
 
@@ -143,6 +155,7 @@ def run_records(runs: list[Run], issues: list[RunIssue]) -> list[dict]:
             "seed": run.seed, "status": run.status, "steps_done": run.steps_done, "steps_total": run.steps_total,
             "last_eval_step": run.last_eval_step, "tasks": " ".join(sorted(run.scores)),
             "used": not (issue and issue.excluded), "problem": issue.reason if issue else "",
+            "machines": " then ".join(run.machines),
         })
     return records
 

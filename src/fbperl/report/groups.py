@@ -111,7 +111,7 @@ def group_runs(
         tasks = _ordered_tasks({t for r in members for t in r.scores if not is_goal_task(t)},
                                task_order.get(key.domain, []))
         kept, group_issues = _split_partial(members, tasks, include_partial)
-        issues += group_issues + _dataset_mix_issues(key, members)
+        issues += group_issues + _dataset_mix_issues(key, members) + _machine_mix_issues(key, members)
         if not kept:
             issues.append(RunIssue(key.label(), "no complete run; nothing to report (see --include-partial)", True))
             continue
@@ -169,6 +169,18 @@ def _dataset_mix_issues(key: GroupKey, members: list[Run]) -> list[RunIssue]:
     if len(checksums) > 1:
         issues.append(RunIssue(key.label(), f"seeds were trained on {len(checksums)} different dataset checksums", False))
     return issues
+
+
+def _machine_mix_issues(key: GroupKey, members: list[Run]) -> list[RunIssue]:
+    """Seeds that computed on different CPUs (or a run resumed on another): floats, and so results, may differ."""
+    by_machine: dict[str, list[int]] = defaultdict(list)
+    for run in members:
+        by_machine[" then ".join(run.machines) or "unknown machine"].append(run.seed)
+    if len(by_machine) < 2 and not any(len(r.machines) > 1 for r in members):
+        return []
+    parts = [f"{name} (seed{'s' if len(seeds) > 1 else ''} {' '.join(map(str, sorted(seeds)))})"
+             for name, seeds in sorted(by_machine.items())]
+    return [RunIssue(key.label(), "seeds computed on different machines: " + "; ".join(parts), False)]
 
 
 def _missing_seed_issues(groups: list[RunGroup]) -> list[RunIssue]:

@@ -59,7 +59,7 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
     """Continue a run from its latest checkpoint, refusing a dataset that changed since (its meta.json
     checksum, and unless ``verify=False`` its arrays' checksums)."""
     from fbperl.files import remove_stale_temp_files
-    from fbperl.rundir import CHECKPOINT_DIR, model_dir, read_run, update_run_json
+    from fbperl.rundir import CHECKPOINT_DIR, model_dir, read_run, record_resume, update_run_json
     from fbperl.train import checkpoint as ckpt
     from fbperl.train.setup import verify_dataset
 
@@ -95,6 +95,7 @@ def resume(out_dir, *, progress: bool = True, tensorboard: bool = True,
         trainer.eval_log.truncate_after(0)
     update_run_json(out_dir, status="running", failure=None, signal=None,
                     dataset_verified=bool(info.get("dataset_verified", True)) and verify)
+    record_resume(out_dir, payload["step"] if payload is not None else 0)
     return trainer.run()
 
 
