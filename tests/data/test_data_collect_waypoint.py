@@ -24,7 +24,7 @@ def test_waypoint_data_crosses_doors_far_more_than_random_and_is_reproducible(tm
     actions = np.asarray(waypoint.action)
     assert np.abs(actions).max() <= 1.0 and actions.std(0).min() > 0.3  # noisy, not a bang-bang controller
     assert waypoint.meta["collection"]["algo"] == "waypoint"
-    assert waypoint.meta["collection"]["config"] == {"noise": 0.3, "reached": 0.02, "patience": 400}
+    assert waypoint.meta["collection"]["config"] == {"noise": 0.3, "reached": 0.02, "patience": 400, "hold": 1}
     again = Dataset.open(collect("point_mass_maze", "waypoint", 8_000, tmp_path / "again", **kwargs))
     np.testing.assert_array_equal(np.asarray(again.observation), np.asarray(waypoint.observation))
 
@@ -59,3 +59,20 @@ def test_waypoint_collector_refuses_other_domains_and_bad_options(tmp_path, caps
                  "--out", str(tmp_path / "w"), "--quiet"])
     assert code != 0 and "point-mass maze only" in capsys.readouterr().err
     assert not (tmp_path / "w").exists() and not (tmp_path / "w.partial").exists()
+
+
+def test_held_waypoint_actions_repeat_for_hold_steps_and_give_exact_k_step_transitions(tmp_path):
+    from fbperl.data.sampler import held_action_starts
+
+    kwargs = dict(episode_length=500, progress=False, start="anywhere", seed=3)
+    data = Dataset.open(collect("point_mass_maze", "waypoint", 2_000, tmp_path / "held", options={"hold": 20}, **kwargs))
+    assert data.meta["collection"]["config"] == {"noise": 0.3, "reached": 0.02, "patience": 400, "hold": 20}
+    actions, episode = np.asarray(data.action), np.asarray(data.episode)
+    for ep in np.unique(episode):  # every episode is 20-step blocks of one action
+        blocks = actions[episode == ep].reshape(-1, 20, actions.shape[1])
+        assert (blocks == blocks[:, :1]).all()
+        assert (np.abs(np.diff(blocks[:, 0], axis=0)).sum(1) > 0).mean() > 0.5  # mostly new draws (some saturate)
+    starts = held_action_starts(data, 20)
+    assert set(range(0, 2_000, 20)) <= set(starts.tolist())  # every block starts an exact 20-step transition
+    with pytest.raises(ConfigError, match="hold >= 1"):
+        make_explorer("waypoint", "point_mass_maze", seed=0, options={"hold": 0})
