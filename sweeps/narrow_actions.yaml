@@ -1,0 +1,62 @@
+# The regulariser issue's narrow-*action* benchmark: data from a competent behaviour, on the maze recipe.
+#
+#   fbperl sweep sweeps/narrow_actions.yaml --local --max-concurrent 2 --out runs/narrow_actions
+#   fbperl report runs/narrow_actions --out runs/narrow_actions/report
+#
+# sweeps/narrow_data_recipe.yaml narrows the *states* (episodes from the start room) but keeps uniform random
+# actions, for which an in-sample value (an expectile over the data's actions) is the value of a random walk:
+# the worst case for in-sample learning. This file narrows the *actions*: D4RL maze2d-style data, the
+# map-aware controller driving to uniformly drawn goals with Gaussian action noise 0.3, each noisy action held
+# 20 steps (`waypoint`, `hold: 20`), episodes from rest anywhere, 100k transitions (seed 0). Every room is in the
+# data (measured: 22 / 24 / 26 / 27 % of states TL / TR / BL / BR, 392 room changes, against 90 for held random
+# actions), but at each state the actions are the controller's (35 % of action components saturated at +-1): the
+# case where FB's greedy target F(s', pi(s'), z) extrapolates to actions the data never took, and where an
+# in-sample target is meant to help. Round 6 of docs/results/maze_recipe.md: `fb` on one-step waypoint data
+# learnt nothing, not even the start room.
+# The recipe as in sweeps/cpu_study.yaml (`maze-cpu-tiles`: 20-step held-action transitions at 0.97, single Q,
+# obs_norm, B on the position, tiles, the network average from 8k), 16k updates.
+# Agents: `fb` and `fbperl-light` as they are (`base`); `fbperl-reg` thesis-literal (`base`), with the ridge of
+# 0.1 before the covariance's inverse (`ridge`: the in-sample target with a B that does not collapse), that with
+# O's expectile at 0.9 (`ridge_tau09`), and FB's own target with the ridge (`fbtarget_ridge`: level with FB on
+# narrow random data). 3 seeds: 18 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+name: narrow_actions
+description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3) - fb, fbperl-light, fbperl-reg variants, 3 seeds
+agents: [fb, fbperl-reg, fbperl-light]
+domains: [point_mass_maze]
+datasets:
+  waypoint_hold20:
+    path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise0.3-anywhere-100k-seed0"
+    collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 0.3}}
+sizes: [full]
+seeds: [0, 1, 2]
+overrides:
+  net: demo
+  batch_size: 256
+  lr_scheduler: none
+  f_dropout: 0.0
+  obs_norm: true
+  b_input: goal
+  f_tiles: 12
+  q_heads: 1
+  polyak: 0.01
+  lr_actor: 1.0e-3
+  transition_steps: 20
+  discount: 0.97
+  acting_average_from: 8000
+  steps: 16000
+  log_every: 1000
+  checkpoint_every: 4000
+  eval_every: 8000
+  eval_episodes: 6
+  z_inference_states: 10000
+  device: cpu
+variants:
+  base: {}
+  ridge: {b_reg_ridge: 0.1}
+  ridge_tau09: {b_reg_ridge: 0.1, expectile: 0.9}
+  fbtarget_ridge: {in_sample_target: false, b_reg_ridge: 0.1}
+exclude:
+  - {agent: [fb, fbperl-light], variant: [ridge, ridge_tau09, fbtarget_ridge]}
+resources:
+  cpus_per_run: 1
+  max_retries: 1
