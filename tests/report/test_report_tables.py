@@ -194,6 +194,10 @@ def test_goal_success_is_the_final_success_rate_over_runs_and_goals_per_kind(tmp
     build_report([tmp_path / "runs"], tmp_path / "report", bootstrap_reps=20, thesis_tables=["none"])
     page = (tmp_path / "report" / "REPORT.md").read_text()
     assert "### Goal success (maze goals)" in page and "goals from random starts" in page
+    figures = tmp_path / "report" / "figures"
+    assert (figures / "goals_point_mass_maze_rnd_10M.png").read_bytes()[:4] == b"\x89PNG"
+    assert (figures / "goals_point_mass_maze_rnd_10M.pdf").read_bytes()[:4] == b"%PDF"
+    assert not list(figures.glob("goals_walker*")) and "figures/goals_point_mass_maze_rnd_10M.png" in page
     with open(tmp_path / "report" / "tables" / "goal_success.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert {(r["agent"], r["goals"], float(r["mean"])) for r in rows} >= {("fb", "goals from random starts", 50.0)}

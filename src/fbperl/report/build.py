@@ -101,6 +101,7 @@ def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, i
             "intervals": plots.plot_intervals(results, setting, colors, folder / "figures"),
             "curves": plots.plot_learning_curves(results, setting, colors, folder / "figures", reps, seed + index),
             "stability": plots.plot_stability(results, setting, colors, folder / "figures"),
+            "goals": plots.plot_goal_success(results, setting, colors, folder / "figures"),
         }
     blocks = contents.page_blocks(runs, issues, results, tables, figures, reps, seed, include_partial, lookup)
     contents.write(blocks, folder)

@@ -49,6 +49,7 @@ FIGURE_CAPTIONS = {
     "curves": "Learning curves: return vs training step, mean over seeds with a 95% bootstrap CI band",
     "stability": "Stability: max |F·z| over the training batch (metrics.csv `fz_abs_max`) vs training step, per seed "
                  "and the median over seeds, log scale",
+    "goals": "Goal success (maze goals, final): mean over runs × goals per kind of goal, 95% stratified-bootstrap CIs",
 }
 FILE_NOTES = [
     "`tables/table_6.3_*`: Table 6.3 layout per dataset and size, `*_best` and `*_final` (Markdown, LaTeX booktabs, CSV).",
@@ -58,7 +59,8 @@ FILE_NOTES = [
     "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value; "
     "level `goals` rows hold the goal success in %.",
     "`runs.csv`: every run found, whether it was used, and why not.",
-    "`figures/*.png`, `figures/*.pdf`: the figures above (`stability_*` only where the runs log `fz_abs_max`).",
+    "`figures/*.png`, `figures/*.pdf`: the figures above (`stability_*` only where the runs log `fz_abs_max`, "
+    "`goals_*` only where they evaluated maze goals).",
 ]
 
 

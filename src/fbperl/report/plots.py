@@ -1,5 +1,6 @@
 """Figures (PNG + PDF) for one (domain, dataset, size) setting: performance profiles and aggregate
-interval estimates drawn with rliable's plot_utils, and learning curves with 95% bootstrap bands.
+interval estimates drawn with rliable's plot_utils, learning curves with 95% bootstrap bands, stability
+(max |F·z|) curves, and on the maze the goal success per kind of goal with its 95% CI.
 
 Performance profile: F(τ) = (1/NM) Σ_{n,m} 1[x_{n,m} > τ] over the runs × tasks scores (thesis eq. 6.2).
 """
@@ -13,7 +14,7 @@ from rliable import plot_utils
 
 from fbperl.figures import plt, save_figure
 from fbperl.report.collect import transitions_label
-from fbperl.report.groups import VARIANT_SHORT, VARIANTS
+from fbperl.report.groups import GOAL_KINDS, VARIANT_SHORT, VARIANTS
 from fbperl.report.render import safe_file_stem
 from fbperl.report.sorting import ordered_arms
 from fbperl.report.stats import DEFAULT_REPS, mean_curve_band, performance_profiles
@@ -183,3 +184,31 @@ def plot_stability(results: list[GroupResult], setting, colors, out_dir: Path) -
     ax.legend(fontsize="small")
     ax.set_title(f"Stability — {setting_title(setting)} (per seed, median bold)")
     return save_figure(fig, out_dir / f"stability_{setting_stem(setting)}")
+
+
+def plot_goal_success(results: list[GroupResult], setting, colors, out_dir: Path) -> list[Path]:
+    """Goal success (final, %) per agent: one group of bars per kind of goal, with the 95% stratified-bootstrap
+    CI over runs as error bars. No figure when no run of the setting evaluated goals."""
+    chosen = [r for r in results if r.key.setting == setting and r.goal_stats]
+    if not chosen:
+        return []
+    kinds = [prefix for prefix in GOAL_KINDS if any(prefix in r.goal_stats for r in chosen)]
+    width = 0.8 / len(chosen)
+    fig, ax = plt.subplots(figsize=(max(5.0, 2.0 + 0.7 * len(kinds) * len(chosen)), 4.0))
+    for i, r in enumerate(chosen):
+        label = arm_label(*r.arm)
+        x = np.arange(len(kinds)) - 0.4 + width * (i + 0.5)
+        stats = [r.goal_stats.get(prefix) for prefix in kinds]
+        means = [np.nan if st is None else st.mean for st in stats]
+        errors = np.array([[0.0, 0.0] if st is None else [st.mean - st.mean_ci.low, st.mean_ci.high - st.mean]
+                           for st in stats]).T
+        ax.bar(x, means, width=width * 0.92, color=colors[label], label=label, yerr=errors, capsize=3,
+               error_kw={"linewidth": 1})
+    ax.set_xticks(np.arange(len(kinds)), [GOAL_KINDS[prefix] for prefix in kinds])
+    ax.set_ylim(0, 100)
+    ax.set_ylabel("goal success, % (final)")
+    ax.grid(True, axis="y", alpha=0.25)
+    ax.legend(fontsize="small")
+    ax.set_title(f"Goal success, mean over runs × goals, 95% CIs — {setting_title(setting)}", fontsize="medium")
+    fig.tight_layout()
+    return save_figure(fig, out_dir / f"goals_{setting_stem(setting)}")
