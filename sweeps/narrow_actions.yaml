@@ -13,20 +13,26 @@
 # case where FB's greedy target F(s', pi(s'), z) extrapolates to actions the data never took, and where an
 # in-sample target is meant to help. Round 6 of docs/results/maze_recipe.md: `fb` on one-step waypoint data
 # learnt nothing, not even the start room.
+# A second dataset (`waypoint_hold20_noise1`, added after the noise-0.3 pilot put every agent at the floor): the
+# same controller with noise 1.0, between the two extremes -- the actions still lean towards the goal, but every
+# action is in the data near every state.
 # The recipe as in sweeps/cpu_study.yaml (`maze-cpu-tiles`: 20-step held-action transitions at 0.97, single Q,
 # obs_norm, B on the position, tiles, the network average from 8k), 16k updates.
 # Agents: `fb` and `fbperl-light` as they are (`base`); `fbperl-reg` thesis-literal (`base`), with the ridge of
 # 0.1 before the covariance's inverse (`ridge`: the in-sample target with a B that does not collapse), that with
 # O's expectile at 0.9 (`ridge_tau09`), and FB's own target with the ridge (`fbtarget_ridge`: level with FB on
-# narrow random data). 3 seeds: 18 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+# narrow random data). 3 seeds, 2 datasets: 36 runs. What has run, with results: docs/results/narrow_data_recipe.md.
 name: narrow_actions
-description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3) - fb, fbperl-light, fbperl-reg variants, 3 seeds
+description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3 and 1.0) - fb, fbperl-light, fbperl-reg variants, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light]
 domains: [point_mass_maze]
 datasets:
   waypoint_hold20:
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise0.3-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 0.3}}
+  waypoint_hold20_noise1:
+    path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
+    collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
 sizes: [full]
 seeds: [0, 1, 2]
 overrides:

@@ -209,10 +209,10 @@ def test_every_shipped_sweep_file_expands_and_every_run_resolves(path, tmp_path)
 
 def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_path):
     sweep = load_sweep(REPO / "sweeps" / "narrow_actions.yaml")
-    (entry,) = sweep.datasets
-    assert entry.collect["algo"] == "waypoint" and entry.collect["options"] == {"hold": 20, "noise": 0.3}
+    assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
+    assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 18 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 36 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
     assert resolved["base"].in_sample_target and resolved["base"].b_reg_ridge == 0.0
