@@ -67,6 +67,7 @@ class AgentConfig:
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
     b_reg_ridge: float = 0.0  # >0: ridge on (1/b) B^T B before its inverse (0 = SPEC; for z_dim > distinct states)
     b_reg_detach_reward: bool = False  # True: no gradient into B through the regulariser's r_hat (False = SPEC)
+    b_reg_detach_covariance: bool = False  # True: r_hat's covariance inverse is a constant (False = SPEC)
     # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
     # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
     transition_steps: int = 1

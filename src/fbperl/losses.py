@@ -125,15 +125,19 @@ def orthogonal_regression_loss(forward: torch.Tensor, o_vector: torch.Tensor, z:
     return orthogonal.pow(2).sum(-1).mean()
 
 
-def implicit_reward(backward: torch.Tensor, z: torch.Tensor, ridge: float = 0.0) -> torch.Tensor:
+def implicit_reward(backward: torch.Tensor, z: torch.Tensor, ridge: float = 0.0,
+                    detach_covariance: bool = False) -> torch.Tensor:
     """r_hat_i = B_i^T ((1/b) B^T B + ridge I)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16).
 
     ``ridge`` = 0 is SPEC's exact inverse. A small ridge keeps it finite when (1/b) B^T B is rank
     deficient (d above the number of distinct states in a batch); as B_i lies in that matrix's
     range, the ridge then acts as its pseudo-inverse there (eigenvalues average 1 on the sqrt(d) sphere).
+    ``detach_covariance``: the covariance (and so its inverse) is a constant, and r_hat_i's gradient
+    reaches B through its own row B_i only (d r_hat_i / d B_i = C^{-1} z_i); SPEC differentiates through C^{-1}.
     """
     b32 = backward.float()
-    cov = b32.T @ b32 / b32.shape[0]
+    cov_rows = b32.detach() if detach_covariance else b32
+    cov = cov_rows.T @ cov_rows / b32.shape[0]
     if ridge > 0:
         cov = cov + ridge * torch.eye(cov.shape[0], dtype=cov.dtype, device=cov.device)
     inv_cov = torch.linalg.inv_ex(cov).inverse  # no exception on a singular cov: NaN reaches the guard
@@ -148,14 +152,16 @@ def b_regulariser_loss(
     discount: torch.Tensor | float,
     ridge: float = 0.0,
     detach_reward: bool = False,
+    detach_covariance: bool = False,
 ) -> torch.Tensor:
     """L_B = mean_i (F(s_i, a_i, z_i)^T z_i - [r_hat(s'_i) + gamma sg(O(s'_i, z_i)^T z_i)])^2.
 
     The gradient flows into B through r_hat (SPEC/thesis) and into F; O's term is detached.
     ``detach_reward``: r_hat is a constant too, so L_B trains F only (as controllable_agent's
-    implicit-reward Q-loss treats its reward).
+    implicit-reward Q-loss treats its reward). ``detach_covariance``: B is trained through r_hat's
+    B_i factor but not through the covariance's inverse (:func:`implicit_reward`).
     """
-    reward = implicit_reward(next_backward, z, ridge)
+    reward = implicit_reward(next_backward, z, ridge, detach_covariance)
     if detach_reward:
         reward = reward.detach()
     target = reward + discount * next_o_dot_z.detach()

@@ -85,6 +85,25 @@ def test_b_regulariser_with_detached_reward_trains_f_only_and_keeps_its_value():
     assert grad_norm(value) == 0
 
 
+def test_b_regulariser_with_detached_covariance_still_trains_b_and_keeps_its_value():
+    agent = build("fbperl-reg")
+    model, value, batch = agent.model, agent.in_sample_value, make_batch()
+    z = agent.sample_z(batch.next_obs)
+    f_dot_z = (model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
+    next_b = model.backward_map(batch.next_obs)
+    next_o = (value(batch.next_obs, z) * z).sum(-1)
+    literal = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98, ridge=0.1)
+    zero_grads(model, value)
+    literal.backward(retain_graph=True)
+    literal_b = [p.grad.clone() for p in model.backward_map.parameters()]
+    zero_grads(model, value)
+    row_only = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98, ridge=0.1, detach_covariance=True)
+    row_only.backward()
+    torch.testing.assert_close(row_only, literal)
+    assert grad_norm(model.backward_map) > 0 and grad_norm(model.forward_map) > 0 and grad_norm(value) == 0
+    assert not all(torch.allclose(p.grad, g) for p, g in zip(model.backward_map.parameters(), literal_b))
+
+
 def test_o_losses_give_f_no_gradient():
     """L_O (expectile along z) and the orthogonal regression of O on F train O only."""
     agent = build("fbperl-reg")

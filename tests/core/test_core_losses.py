@@ -207,6 +207,19 @@ def test_implicit_reward_ridge_matches_numpy_and_acts_as_pseudo_inverse_when_ran
     plain = losses.implicit_reward(repeated, zs)  # no ridge: the inverse of a singular matrix is junk
     assert not np.allclose(plain.numpy(), expected, rtol=1e-2, atol=1e-2)
 
+def test_implicit_reward_with_a_detached_covariance_has_the_same_value_and_a_row_only_gradient():
+    # B and Z of test_implicit_reward_by_hand: C^{-1} = [[2, -1], [-1, 2]], r = (2, 2, 0)
+    backward = B.clone().requires_grad_(True)
+    reward = losses.implicit_reward(backward, Z, detach_covariance=True)
+    torch.testing.assert_close(reward.detach(), torch.tensor([2.0, 2.0, 0.0]))
+    reward.sum().backward()
+    # d(sum_i B_i^T C^{-1} z_i)/dB_i = C^{-1} z_i: (2, -1), (-1, 2), (3, -3); nothing through C^{-1}
+    torch.testing.assert_close(backward.grad, torch.tensor([[2.0, -1.0], [-1.0, 2.0], [3.0, -3.0]]))
+    literal = B.clone().requires_grad_(True)
+    losses.implicit_reward(literal, Z).sum().backward()
+    assert not torch.allclose(literal.grad, backward.grad)  # SPEC's gradient also differentiates C^{-1}
+
+
 def test_b_regulariser_loss_value_and_gradient_into_b():
     f_dot_z = torch.tensor([1.0, 2.0, 3.0], requires_grad=True)
     next_b = B.clone().requires_grad_(True)

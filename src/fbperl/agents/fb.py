@@ -319,7 +319,7 @@ class FBAgent:
         if a.b_reg_coef > 0:
             next_o_dot_z = (next_o.float() * z).sum(-1)
             b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge,
-                                              a.b_reg_detach_reward)
+                                              a.b_reg_detach_reward, a.b_reg_detach_covariance)
             metrics["b_reg_loss"] = b_reg.detach()
             term = term + a.b_reg_coef * b_reg
         return term
