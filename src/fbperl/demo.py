@@ -1,7 +1,8 @@
 """`fbperl demo`: the whole method on a laptop CPU in minutes.
 
-collect a point-mass-maze dataset (uniform random actions, each held 25 steps, from rest anywhere)
--> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
+collect a point-mass-maze dataset (D4RL maze2d-style: a map-aware controller driving to uniformly drawn goals,
+its actions drowned in Gaussian noise of std 1.0 and each noisy action held 20 steps, from rest anywhere; the
+agent sees neither the goals nor any reward) -> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
 normalised inputs, phi's goals from the future of each transition's episode, a 200-step horizon
 (discount 0.995), reach rewards read as latent goals, 24k updates; docs/results/maze_recipe.md, rounds 25-30) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
@@ -51,11 +52,14 @@ class DemoSettings:
     """Sized so the whole demo takes about 10-15 minutes on a 2-core laptop CPU."""
 
     transitions: int = 100_000
-    # Uniform random actions from rest at uniform free positions in all four rooms, each draw held for
-    # 25 steps, 1000-step episodes: i.i.d. actions move the mass 0.02 m per 200 steps (local jitter),
-    # held ones 0.15 m per episode with 36% of episodes changing room (docs/results/maze_recipe.md).
-    collector: str = "random"
-    collector_options: dict = field(default_factory=lambda: {"hold": 25})
+    # Episodes from rest at uniform free positions in all four rooms, 1000 steps each. The waypoint controller's
+    # action plus N(0, 1) noise (clipped: 48% of action components at +-1), each noisy action held 20 steps:
+    # 287 room changes in 100k transitions against 90 for uniform random actions held 25 steps, the previous
+    # demo data (rounds 17-32 of docs/results/maze_recipe.md), on which HILP missed the bottom-left room in two
+    # seeds of three on the Intel VM (round 33). Noise 0.3 is too narrow: no agent learns from it (the
+    # regulariser issue's pilot, docs/results/narrow_data_recipe.md).
+    collector: str = "waypoint"
+    collector_options: dict = field(default_factory=lambda: {"hold": 20, "noise": 1.0})
     start: str = "anywhere"
     episode_length: int = 1000
     # HILP on its recipe is the agent that reaches targets in three rooms within the budget (maze_recipe.md, round
