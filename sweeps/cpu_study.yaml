@@ -9,7 +9,7 @@
 # (sweeps/cpu_study_2k.yaml, docs/results/cpu_study_2k), whose maze rows were all at the floor.
 #
 # Grid: 4 agents x 3 seeds x (maze on `held`, walker on `random`) = 24 runs.
-# Maze: the demo's data and FB's measured CPU recipe (the keys of the shipped `maze-cpu-tiles` config:
+# Maze: the demo's data until round 33 of docs/results/maze_recipe.md (held random actions) and FB's measured CPU recipe (the keys of the shipped `maze-cpu-tiles` config:
 #   input normalisation, B on the position, a tile-coded position for F and the actor, single Q, exact
 #   20-step transitions of the held actions, discount 0.97 per transition, acting with the network average
 #   from 8k updates), 16k updates, the same for every agent. 100k transitions of uniform-random actions held

@@ -47,6 +47,11 @@ def demo_steps(agent: str) -> int:
     return STEPS.get(agent, FB_STEPS)
 
 
+# The demo's datasets (``fbperl demo --data NAME``): collector and its options. ``waypoint`` is the default;
+# ``random`` is the demo's data until round 33 of docs/results/maze_recipe.md (no map used to collect it).
+DATASETS = {"waypoint": ("waypoint", {"hold": 20, "noise": 1.0}), "random": ("random", {"hold": 25})}
+
+
 @dataclass
 class DemoSettings:
     """Sized so the whole demo takes about 10-15 minutes on a 2-core laptop CPU."""
@@ -58,8 +63,8 @@ class DemoSettings:
     # demo data (rounds 17-32 of docs/results/maze_recipe.md), on which HILP missed the bottom-left room in two
     # seeds of three on the Intel VM (round 33). Noise 0.3 is too narrow: no agent learns from it (the
     # regulariser issue's pilot, docs/results/narrow_data_recipe.md).
-    collector: str = "waypoint"
-    collector_options: dict = field(default_factory=lambda: {"hold": 20, "noise": 1.0})
+    collector: str = DATASETS["waypoint"][0]
+    collector_options: dict = field(default_factory=lambda: dict(DATASETS["waypoint"][1]))
     start: str = "anywhere"
     episode_length: int = 1000
     # HILP on its recipe is the agent that reaches targets in three rooms within the budget (maze_recipe.md, round

@@ -33,6 +33,8 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     data_dir = next((out / "data").iterdir())
     data = Dataset.open(data_dir)
     assert data.meta["collection"]["start"] == "anywhere" and len(data) == 2_000
+    collection = data.meta["collection"]
+    assert (collection["algo"], collection["config"]["hold"], collection["config"]["noise"]) == ("waypoint", 20, 1.0)
     xy = np.asarray(data.observation)[:, :2]
     assert len({(bool(x > 0), bool(y > 0)) for x, y in xy}) == 4  # every room is in the data
     cfg = yaml.safe_load((out / "run" / "config.yaml").read_text())
@@ -47,6 +49,16 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     stamp = (data_dir / "meta.json").stat().st_mtime_ns
     assert main(["demo", "--quick", "--out", str(out), "--no-progress", "--steps", "30"]) == 0
     assert (data_dir / "meta.json").stat().st_mtime_ns == stamp  # the second run reused the dataset
+
+
+def test_demo_on_held_random_data_collects_it_without_the_map(tmp_path):
+    """`--data random`: the demo's data until round 33 (uniform random actions held 25 steps), in its own folder."""
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--data", "random", "--out", str(out), "--no-progress", "--steps", "10"]) == 0
+    (data_dir,) = (out / "data").iterdir()
+    collection = Dataset.open(data_dir).meta["collection"]
+    assert (collection["algo"], collection["config"]["hold"]) == ("random", 25) and "noise" not in collection["config"]
+    assert data_dir.name == "maze-random-hold25-anywhere-2000"
 
 
 def test_demo_trains_another_shipped_recipe(tmp_path):
@@ -97,7 +109,8 @@ def test_demo_updates_per_agent_and_evaluation_at_half():
 
 @pytest.mark.slow
 def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
-    """HILP on `maze-cpu-hilp` (docs/results/maze_recipe.md, rounds 25-27), on the demo's data, for 8000 updates:
+    """HILP on `maze-cpu-hilp` (docs/results/maze_recipe.md, rounds 25-27), on held random data (the demo's until
+    round 33), for 8000 updates:
     goals from random starts succeed far more often than the random policy's 0 %. Measured at 8k on the demo's
     three datasets at discount 0.995: 39-47 % (16k: 53-58 %), fb on its recipe 6-19 %; the top-left reach task
     761-769 (the far rooms come between 8k and 16k: the whole demo is the slow test above)."""
@@ -122,12 +135,11 @@ def test_the_hilp_recipe_reaches_goals_from_random_starts(tmp_path):
 
 @pytest.mark.slow
 def test_the_demo_with_seed_0_meets_the_single_seed_part_of_the_bar(tmp_path):
-    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 24k updates, ~13-15 minutes alone on 2 cores): two
-    reach tasks with the 95% CI clear of the random policy, half the controller on top-left and on another room, and
-    half the goals reached from random starts. The learning issue's third room (bottom-left) is a property of the
-    pooled seeds, not of every seed: seed 0 reached it on an AMD EPYC (round 30: 756.8 ± 8.5 / 647.7 ± 10.9 /
-    642.9 ± 18.8 / 0, goals from random starts 57 %) but not on an Intel Xeon (round 31: 757 / 494 / 0 / 0, 57 %);
-    docs/results/demo_seeds.py pools three seeds for that part (docs/results/maze_recipe.md, rounds 30-31)."""
+    """The whole `fbperl demo --seed 0` (HILP on maze-cpu-hilp, 24k updates on the held waypoint data, 8.5-12
+    minutes on 2 cores): two reach tasks with the 95% CI clear of the random policy, half the controller on
+    top-left and on another room, and half the goals reached from random starts. Measured on an Intel Xeon (round 33
+    of docs/results/maze_recipe.md): 905.5 ± 9.5 / 573.7 ± 96.0 / 804.2 ± 18.8 / 0, goals from random starts 55 %;
+    the bar's pooled parts (three rooms, goals over three seeds) are docs/results/demo_seeds.py's."""
     from fbperl.demo import DemoSettings, run_demo
 
     result = run_demo(tmp_path / "demo", DemoSettings(seed=0), progress=False)

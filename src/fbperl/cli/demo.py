@@ -15,6 +15,10 @@ def register(subparsers) -> None:
     p.add_argument("--steps", type=int, help="gradient updates (default 24000 for hilp, 16000 for the FB family; "
                                             "evaluated at half and at the end)")
     p.add_argument("--transitions", type=int, help="dataset size (default 100000)")
+    p.add_argument("--data", choices=["waypoint", "random"], default="waypoint",
+                   help="waypoint (default): the map-aware controller to random goals, action noise 1.0, each action "
+                        "held 20 steps; random: uniform random actions held 25 steps (no map used; the demo's data "
+                        "until round 33 of docs/results/maze_recipe.md)")
     p.add_argument("--agent", help="agent to train (default hilp; fb trains on FB's recipe maze-cpu-tiles, as does any "
                                    "agent without its own; fbperl-light scores higher than fb on it but takes ~24 minutes)")
     p.add_argument("--recipe", help="shipped recipe or YAML file to train on (default: the agent's measured recipe, "
@@ -29,10 +33,11 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from fbperl.demo import QUICK, DemoSettings, format_table, run_demo
+    from fbperl.demo import DATASETS, QUICK, DemoSettings, format_table, run_demo
 
     settings = QUICK if args.quick else DemoSettings()
-    changes = {"seed": args.seed}
+    collector, options = DATASETS[args.data]
+    changes = {"seed": args.seed, "collector": collector, "collector_options": dict(options)}
     if args.steps:
         changes.update(steps=args.steps, eval_every=None)  # evaluated at half the updates and at the end
     if args.transitions:
