@@ -2,7 +2,8 @@
 
 collect a point-mass-maze dataset (D4RL maze2d-style: a map-aware controller driving to uniformly drawn goals,
 its actions drowned in Gaussian noise of std 1.0 and each noisy action held 20 steps, from rest anywhere; the
-agent sees neither the goals nor any reward) -> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
+agent sees neither the goals nor any reward; ``--data random``: uniform random actions held 25 steps)
+-> relabel the four reach tasks -> train HILP on its measured CPU recipe (``maze-cpu-hilp``: ``net=demo``,
 normalised inputs, phi's goals from the future of each transition's episode, a 200-step horizon
 (discount 0.995), reach rewards read as latent goals, 24k updates; docs/results/maze_recipe.md, rounds 25-30) ->
 zero-shot evaluation on the reach tasks and the 12 maze goals (from the top-left start and from
@@ -54,14 +55,14 @@ DATASETS = {"waypoint": ("waypoint", {"hold": 20, "noise": 1.0}), "random": ("ra
 
 @dataclass
 class DemoSettings:
-    """Sized so the whole demo takes about 10-15 minutes on a 2-core laptop CPU."""
+    """Sized so the whole demo takes about 8-15 minutes on a 2-core laptop CPU (measured: 477-888 s, rounds 31-33)."""
 
     transitions: int = 100_000
     # Episodes from rest at uniform free positions in all four rooms, 1000 steps each. The waypoint controller's
     # action plus N(0, 1) noise (clipped: 48% of action components at +-1), each noisy action held 20 steps:
     # 287 room changes in 100k transitions against 90 for uniform random actions held 25 steps, the previous
     # demo data (rounds 17-32 of docs/results/maze_recipe.md), on which HILP missed the bottom-left room in two
-    # seeds of three on the Intel VM (round 33). Noise 0.3 is too narrow: no agent learns from it (the
+    # seeds of three on the Intel VM (round 31; this data: round 33). Noise 0.3 is too narrow: no agent learns from it (the
     # regulariser issue's pilot, docs/results/narrow_data_recipe.md).
     collector: str = DATASETS["waypoint"][0]
     collector_options: dict = field(default_factory=lambda: dict(DATASETS["waypoint"][1]))
