@@ -54,14 +54,20 @@ def zero_grads(*modules: torch.nn.Module) -> None:
         m.zero_grad(set_to_none=True)
 
 
-def test_b_regulariser_gradient_reaches_b_and_f_but_not_o():
+def regulariser_inputs():
+    """fbperl-reg's model and O, and the B regulariser's inputs on one batch: (model, O, z, F.z, B(s'), O(s').z)."""
     agent = build("fbperl-reg")
     model, value, batch = agent.model, agent.in_sample_value, make_batch()
     z = agent.sample_z(batch.next_obs)
-    zero_grads(model, value)
     f_dot_z = (model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
     next_b = model.backward_map(batch.next_obs)
     next_o = (value(batch.next_obs, z) * z).sum(-1)
+    return model, value, z, f_dot_z, next_b, next_o
+
+
+def test_b_regulariser_gradient_reaches_b_and_f_but_not_o():
+    model, value, z, f_dot_z, next_b, next_o = regulariser_inputs()
+    zero_grads(model, value)
     losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98).backward()
     assert grad_norm(model.backward_map) > 0  # through the implicit reward: B is not detached
     assert grad_norm(model.forward_map) > 0
@@ -69,12 +75,7 @@ def test_b_regulariser_gradient_reaches_b_and_f_but_not_o():
 
 
 def test_b_regulariser_with_detached_reward_trains_f_only_and_keeps_its_value():
-    agent = build("fbperl-reg")
-    model, value, batch = agent.model, agent.in_sample_value, make_batch()
-    z = agent.sample_z(batch.next_obs)
-    f_dot_z = (model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
-    next_b = model.backward_map(batch.next_obs)
-    next_o = (value(batch.next_obs, z) * z).sum(-1)
+    model, value, z, f_dot_z, next_b, next_o = regulariser_inputs()
     literal = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98)
     zero_grads(model, value)
     detached = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98, detach_reward=True)
@@ -86,12 +87,7 @@ def test_b_regulariser_with_detached_reward_trains_f_only_and_keeps_its_value():
 
 
 def test_b_regulariser_with_detached_covariance_still_trains_b_and_keeps_its_value():
-    agent = build("fbperl-reg")
-    model, value, batch = agent.model, agent.in_sample_value, make_batch()
-    z = agent.sample_z(batch.next_obs)
-    f_dot_z = (model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
-    next_b = model.backward_map(batch.next_obs)
-    next_o = (value(batch.next_obs, z) * z).sum(-1)
+    model, value, z, f_dot_z, next_b, next_o = regulariser_inputs()
     literal = losses.b_regulariser_loss(f_dot_z, next_b, z, next_o, 0.98, ridge=0.1)
     zero_grads(model, value)
     literal.backward(retain_graph=True)
