@@ -212,10 +212,12 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 42 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 48 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
     assert resolved["base"].in_sample_target and resolved["base"].b_reg_ridge == 0.0
     assert (resolved["ridge_tau09"].b_reg_ridge, resolved["ridge_tau09"].expectile) == (0.1, 0.9)
     assert not resolved["fbtarget_ridge"].in_sample_target and resolved["fbtarget_ridge"].transition_steps == 20
     assert resolved["ridge_cdetach"].b_reg_detach_covariance and not resolved["ridge"].b_reg_detach_covariance
+    detached = resolved["fbtarget_bdetach_breg001"]
+    assert (detached.in_sample_target, detached.b_reg_detach_reward, detached.b_reg_coef) == (False, True, 0.01)
