@@ -24,8 +24,10 @@
 # narrow random data), the ridge with the covariance a constant (`ridge_cdetach`, `b_reg_detach_covariance`), and
 # FB's target with a regulariser that cannot touch B at weight 0.01 (`fbtarget_bdetach_breg001`) and at 1e-4
 # (`fbtarget_bdetach_breg1e4`: the regulariser's squared value error, ~|F.z|^2, then weighs about as much as the
-# FB loss), and FB's target with the ridge at 0.01 (`fbtarget_ridge_breg001`); `vcfb` and `mcfb` as they are.
-# 3 seeds, 2 datasets: 72 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+# FB loss), the same at 0.01 with O's expectile at 0.99 (`fbtarget_bdetach_tau099_breg001`: F.z pulled towards an
+# in-sample *optimal* value, IQL's backup with tau near 1, rather than the data's behaviour value), and FB's target
+# with the ridge at 0.01 (`fbtarget_ridge_breg001`); `vcfb` and `mcfb` as they are.
+# 3 seeds, 2 datasets: 78 runs. What has run, with results: docs/results/narrow_data_recipe.md.
 name: narrow_actions
 description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3 and 1.0) - fb, fbperl-light, fbperl-reg variants, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]
@@ -68,9 +70,10 @@ variants:
   ridge_cdetach: {b_reg_ridge: 0.1, b_reg_detach_covariance: true}  # the in-sample target; B trained through r_hat's rows, not through the inverse
   fbtarget_bdetach_breg001: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01}  # FB's target; the regulariser cannot touch B (controllable_agent's detached implicit-reward Q-loss at 0.01)
   fbtarget_bdetach_breg1e4: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-4}  # the same, weighed to the FB loss's scale
+  fbtarget_bdetach_tau099_breg001: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01, expectile: 0.99}
   fbtarget_ridge_breg001: {in_sample_target: false, b_reg_ridge: 0.1, b_reg_coef: 0.01}  # FB's target, the ridge, the regulariser at 0.01
 exclude:
-  - {agent: [fb, fbperl-light, vcfb, mcfb], variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4, fbtarget_ridge_breg001]}
+  - {agent: [fb, fbperl-light, vcfb, mcfb], variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4, fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1

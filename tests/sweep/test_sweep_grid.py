@@ -212,7 +212,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 72 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 78 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
     assert {s.agent for s in specs} == {"fb", "fbperl-reg", "fbperl-light", "vcfb", "mcfb"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
@@ -224,5 +224,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert (detached.in_sample_target, detached.b_reg_detach_reward, detached.b_reg_coef) == (False, True, 0.01)
     light_touch = resolved["fbtarget_bdetach_breg1e4"]
     assert (light_touch.in_sample_target, light_touch.b_reg_detach_reward, light_touch.b_reg_coef) == (False, True, 1e-4)
+    near_max = resolved["fbtarget_bdetach_tau099_breg001"]
+    assert (near_max.b_reg_detach_reward, near_max.b_reg_coef, near_max.expectile) == (True, 0.01, 0.99)
     ridged = resolved["fbtarget_ridge_breg001"]
     assert (ridged.in_sample_target, ridged.b_reg_ridge, ridged.b_reg_coef) == (False, 0.1, 0.01)
