@@ -27,7 +27,12 @@
 # FB loss), the same at 0.01 with O's expectile at 0.99 (`fbtarget_bdetach_tau099_breg001`: F.z pulled towards an
 # in-sample *optimal* value, IQL's backup with tau near 1, rather than the data's behaviour value), and FB's target
 # with the ridge at 0.01 (`fbtarget_ridge_breg001`); `vcfb` and `mcfb` as they are.
-# 3 seeds, 2 datasets: 78 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+# `fbperl-reg` is FB-PERL's transformer F and B with AdamW and its initialisation; the `mlp_` variants give it
+# `fb`'s networks and optimiser instead (the thesis also applies its regulariser to the original FB), so that
+# they differ from `fb` by the regulariser (and O) alone: the thesis-literal agent (`mlp_base`), the ridge
+# (`mlp_ridge`), FB's target with the ridge (`mlp_fbtarget_ridge`), and FB's target with the regulariser detached
+# from B at 0.01 and 1e-4 (`mlp_fbtarget_bdetach_breg001`, `mlp_fbtarget_bdetach_breg1e4`).
+# 3 seeds, 2 datasets: 108 runs. What has run, with results: docs/results/narrow_data_recipe.md.
 name: narrow_actions
 description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3 and 1.0) - fb, fbperl-light, fbperl-reg variants, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]
@@ -72,8 +77,18 @@ variants:
   fbtarget_bdetach_breg1e4: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-4}  # the same, weighed to the FB loss's scale
   fbtarget_bdetach_tau099_breg001: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01, expectile: 0.99}
   fbtarget_ridge_breg001: {in_sample_target: false, b_reg_ridge: 0.1, b_reg_coef: 0.01}  # FB's target, the ridge, the regulariser at 0.01
+  # fb's networks and optimiser (f_arch/b_arch mlp, one 128-wide F layer, Adam, default init): the regulariser alone
+  mlp_base: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false}
+  mlp_ridge: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false, b_reg_ridge: 0.1}
+  mlp_fbtarget_ridge: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
+                       in_sample_target: false, b_reg_ridge: 0.1}
+  mlp_fbtarget_bdetach_breg001: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
+                                 in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01}
+  mlp_fbtarget_bdetach_breg1e4: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
+                                 in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-4}
 exclude:
-  - {agent: [fb, fbperl-light, vcfb, mcfb], variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4, fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001]}
+  - {agent: [fb, fbperl-light, vcfb, mcfb], variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4, fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001,
+                                               mlp_base, mlp_ridge, mlp_fbtarget_ridge, mlp_fbtarget_bdetach_breg001, mlp_fbtarget_bdetach_breg1e4]}
 resources:
   cpus_per_run: 1
   max_retries: 1

@@ -6,7 +6,7 @@ Trains each variant with the harness of tests/core/test_core_tabular.py (20 stat
 observations, gamma = 0.9, full-coverage data, 2000 updates, tiny widths) and prints, over 5 random sparse
 rewards and the seeds, the relative error of F^T B rho against the exact successor measure of the agent's own
 greedy policy and the normalised value of that policy (1 = optimal, 0 = uniform). The variants are those of
-sweeps/narrow_data_recipe.yaml. Every fbperl-reg row keeps the harness's ridge of 1e-3 (d = 50 exceeds the 20
+sweeps/narrow_data_recipe.yaml and sweeps/narrow_actions.yaml. Every fbperl-reg row keeps the harness's ridge of 1e-3 (d = 50 exceeds the 20
 distinct states, so (1/b) B^T B is singular without one) unless the variant sets its own.
 """
 
@@ -41,6 +41,14 @@ VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
     "fbtarget_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False, "b_reg_coef": 0.01}),
     "fbtarget_ridge": ("fbperl-reg", {"b_reg_ridge": 0.1, "in_sample_target": False}),
     "fbtarget_bdetach": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False, "b_reg_detach_reward": True}),
+    "fbtarget_bdetach_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False,
+                                                "b_reg_detach_reward": True, "b_reg_coef": 0.01}),
+    "fbtarget_bdetach_breg1e4": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False,
+                                                "b_reg_detach_reward": True, "b_reg_coef": 1e-4}),
+    "fbtarget_bdetach_tau099_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False,
+                                                       "b_reg_detach_reward": True, "b_reg_coef": 0.01,
+                                                       "expectile": 0.99}),
+    "fbtarget_ridge_breg001": ("fbperl-reg", {"b_reg_ridge": 0.1, "in_sample_target": False, "b_reg_coef": 0.01}),
 }
 
 

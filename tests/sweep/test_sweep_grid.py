@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 
 import pytest
@@ -212,7 +214,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 78 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 108 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
     assert {s.agent for s in specs} == {"fb", "fbperl-reg", "fbperl-light", "vcfb", "mcfb"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
@@ -228,3 +230,13 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert (near_max.b_reg_detach_reward, near_max.b_reg_coef, near_max.expectile) == (True, 0.01, 0.99)
     ridged = resolved["fbtarget_ridge_breg001"]
     assert (ridged.in_sample_target, ridged.b_reg_ridge, ridged.b_reg_coef) == (False, 0.1, 0.01)
+    # the mlp_ variants are fb's networks and optimiser: they differ from fb's run by the regulariser and O alone
+    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
+                                                                        domain=s.domain))
+               for s in specs if s.seed == 0 and s.dataset == "waypoint_hold20_noise1"}
+    fb, mlp_base = configs["fb", "base"], configs["fbperl-reg", "mlp_base"]
+    differing = {(section, key) for section in ("agent", "arch", "train") for key in fb[section]
+                 if fb[section][key] != mlp_base[section][key]}
+    assert differing == {("agent", "o_network"), ("agent", "b_reg_coef"), ("train", "label")}
+    light_mlp = configs["fbperl-reg", "mlp_fbtarget_bdetach_breg1e4"]["agent"]
+    assert (light_mlp["in_sample_target"], light_mlp["b_reg_detach_reward"], light_mlp["b_reg_coef"]) == (False, True, 1e-4)
