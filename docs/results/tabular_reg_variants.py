@@ -6,8 +6,9 @@ Trains each variant with the harness of tests/core/test_core_tabular.py (20 stat
 observations, gamma = 0.9, full-coverage data, 2000 updates, tiny widths) and prints, over 5 random sparse
 rewards and the seeds, the relative error of F^T B rho against the exact successor measure of the agent's own
 greedy policy and the normalised value of that policy (1 = optimal, 0 = uniform). The variants are those of
-sweeps/narrow_data_recipe.yaml and sweeps/narrow_actions.yaml. Every fbperl-reg row keeps the harness's ridge of 1e-3 (d = 50 exceeds the 20
-distinct states, so (1/b) B^T B is singular without one) unless the variant sets its own.
+sweeps/narrow_data_recipe.yaml and sweeps/narrow_actions.yaml. Every fbperl-reg row keeps the harness's ridge of
+1e-3 (d = 50 exceeds the 20 distinct states, so (1/b) B^T B is singular without one) unless the variant sets its
+own.
 """
 
 from __future__ import annotations

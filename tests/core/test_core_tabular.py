@@ -99,6 +99,11 @@ def test_closed_form_successor_measure_satisfies_bellman(mdp):
 REG_VARIANTS = {
     "o_orth": ({"o_orthogonal_coef": 1.0}, (0.55, 0.5, 0.35)),  # seed 0: max error 0.45, mean value 0.73
     "breg001": ({"b_reg_coef": 0.01}, (0.6, 0.85, 0.7)),  # seed 0: max error 0.49, mean value 0.92
+    # FB's target, the regulariser detached from B at 0.01 (the narrow_actions study's variant off the floor):
+    # FB's measure and values, so FB's tolerances. Measured (AMD VM), seeds 0-2: max error 0.355, mean value 0.943,
+    # min 0.849; seed 0: max error 0.33, mean value 0.93.
+    "fbtarget_bdetach_breg001": ({"in_sample_target": False, "b_reg_detach_reward": True, "b_reg_coef": 0.01},
+                                 TOLERANCES["fb"]),
 }
 
 
