@@ -78,20 +78,17 @@ variants:
   fbtarget_bdetach_tau099_breg001: {in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01, expectile: 0.99}
   fbtarget_ridge_breg001: {in_sample_target: false, b_reg_ridge: 0.1, b_reg_coef: 0.01}  # FB's target, the ridge, the regulariser at 0.01
   # fb's networks and optimiser (f_arch/b_arch mlp, one 128-wide F layer, Adam, default init): the regulariser alone
-  mlp_base: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false}
-  mlp_ridge: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false, b_reg_ridge: 0.1}
-  mlp_fbtarget_ridge: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
-                       in_sample_target: false, b_reg_ridge: 0.1}
-  mlp_fbtarget_bdetach_breg001: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
-                                 in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01}
-  mlp_fbtarget_bdetach_breg1e4: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
-                                 in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-4}
-  mlp_fbtarget_bdetach_breg1e3: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false,
-                                 in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-3}
-exclude:
-  - {agent: [fb, fbperl-light, vcfb, mcfb], variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4, fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001,
-                                               mlp_base, mlp_ridge, mlp_fbtarget_ridge, mlp_fbtarget_bdetach_breg001, mlp_fbtarget_bdetach_breg1e3,
-                                               mlp_fbtarget_bdetach_breg1e4]}
+  mlp_base: &fb_networks {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam, weight_init: false}
+  mlp_ridge: {<<: *fb_networks, b_reg_ridge: 0.1}
+  mlp_fbtarget_ridge: {<<: *fb_networks, in_sample_target: false, b_reg_ridge: 0.1}
+  mlp_fbtarget_bdetach_breg001: {<<: *fb_networks, in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 0.01}
+  mlp_fbtarget_bdetach_breg1e3: {<<: *fb_networks, in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-3}
+  mlp_fbtarget_bdetach_breg1e4: {<<: *fb_networks, in_sample_target: false, b_reg_detach_reward: true, b_reg_coef: 1.0e-4}
+exclude:  # the agents other than fbperl-reg run as they are (base) only
+  - agent: [fb, fbperl-light, vcfb, mcfb]
+    variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4,
+              fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001, mlp_base, mlp_ridge, mlp_fbtarget_ridge,
+              mlp_fbtarget_bdetach_breg001, mlp_fbtarget_bdetach_breg1e3, mlp_fbtarget_bdetach_breg1e4]
 resources:
   cpus_per_run: 1
   max_retries: 1
