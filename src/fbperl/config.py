@@ -68,6 +68,10 @@ class AgentConfig:
     b_reg_ridge: float = 0.0  # >0: ridge on (1/b) B^T B before its inverse (0 = SPEC; for z_dim > distinct states)
     b_reg_detach_reward: bool = False  # True: no gradient into B through the regulariser's r_hat (False = SPEC)
     b_reg_detach_covariance: bool = False  # True: r_hat's covariance inverse is a constant (False = SPEC)
+    # what bootstraps the B regulariser's target r_hat(s') + gamma * X: "o" = O(s', z)^T z (SPEC/Alg. 5.2);
+    # "target_f" = F^-(s', pi(s', z), z)^T z, FB's own greedy target (thesis eq. 4.7, controllable_agent's
+    # implicit-reward Q-loss); needs in_sample_target=false
+    b_reg_bootstrap: str = "o"
     # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
     # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
     transition_steps: int = 1
@@ -533,6 +537,11 @@ def validate(cfg: Config) -> None:
     if not a.in_sample_target and not (a.o_network and a.b_reg_coef > 0):
         raise ConfigError("in_sample_target=false keeps O only for the B regulariser: it needs o_network=true "
                           "and b_reg_coef > 0 (without them use fb or fbperl-light)")
+    if a.b_reg_bootstrap not in ("o", "target_f"):
+        raise ConfigError(f"b_reg_bootstrap={a.b_reg_bootstrap!r} is not valid; choose one of: o, target_f")
+    if a.b_reg_bootstrap == "target_f" and a.in_sample_target:
+        raise ConfigError("b_reg_bootstrap=target_f bootstraps the B regulariser with FB's own target "
+                          "F^-(s', pi(s'), z): it needs in_sample_target=false")
     if a.b_reg_coef > 0 and not a.o_network:
         raise ConfigError("b_reg_coef > 0 needs o_network=true (its target uses O(s', z))")
     if a.b_reg_coef > 0 and a.batch_size < a.z_dim:

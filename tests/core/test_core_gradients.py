@@ -9,7 +9,7 @@ import torch
 from fbperl import losses
 from fbperl.agents import config_for, make_agent
 from fbperl.batch import Batch
-from fbperl.config import set_key
+from fbperl.config import ConfigError, set_key, validate
 
 OBS_DIM, ACTION_DIM, BATCH = 6, 3, 64
 
@@ -137,6 +137,44 @@ def test_without_the_in_sample_target_fbperl_reg_bootstraps_with_fbs_own_target_
     assert literal._target_noise(batch.next_obs) is None  # thesis-literal: O(s', z) needs no target action
     metrics = agent.update(batch)
     assert {"o_loss", "b_reg_loss"} <= set(metrics)  # O still trains, for the B regulariser's bootstrap
+
+
+def test_b_regulariser_bootstrapped_with_fbs_target_is_the_implicit_reward_q_loss_and_ignores_o():
+    """b_reg_bootstrap=target_f: L_B = mean (F.z - r_hat(s') - gamma F^-(s', a', z).z)^2 (thesis eq. 4.7), a' the
+    smoothed target action of FB's own target; O neither enters it nor is read for it."""
+    no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}  # two calls of the FB terms draw the same F and B
+    agent = build("fbperl-reg", in_sample_target=False, b_reg_bootstrap="target_f", b_reg_ridge=0.1, **no_dropout)
+    assert not agent._reads_next_o()
+    batch = make_batch()
+    z = agent.sample_z(batch.next_obs)
+    noise = agent._target_noise(batch.next_obs)
+    discount = agent._discount(batch)
+    args = (batch.obs, batch.action, batch.next_obs, batch.next_obs, z, discount, noise)
+    with torch.no_grad():
+        _, metrics, _, backward, f_dot_z, _ = agent._fb_terms(*args)
+        action = (agent.model.actor(batch.next_obs, z) + (0.2 * noise).clamp(-0.3, 0.3)).clamp(-1, 1)
+        target_q = (agent.target_forward(batch.next_obs, action, z) * z).sum(-1).min(0).values
+        reward = losses.implicit_reward(backward, z, ridge=0.1)
+        by_hand = (f_dot_z - reward - discount * target_q).pow(2).mean()
+        torch.nn.init.constant_(next(agent.in_sample_value.parameters()), 3.0)  # O changed: L_B is not
+        again = agent._fb_terms(*args)[1]["b_reg_loss"]
+    torch.testing.assert_close(metrics["b_reg_loss"], by_hand)
+    torch.testing.assert_close(again, metrics["b_reg_loss"])
+    with_o = build("fbperl-reg", in_sample_target=False, b_reg_ridge=0.1, **no_dropout)  # the default: O(s', z).z
+    with torch.no_grad():
+        assert not torch.allclose(with_o._fb_terms(*args)[1]["b_reg_loss"], by_hand)
+
+
+def test_b_regulariser_bootstrap_is_validated():
+    cfg = config_for("fbperl-reg", "demo")
+    set_key(cfg, "b_reg_bootstrap", "target_f")
+    with pytest.raises(ConfigError, match="needs in_sample_target=false"):
+        validate(cfg)
+    set_key(cfg, "in_sample_target", False)
+    validate(cfg)
+    set_key(cfg, "b_reg_bootstrap", "fb")
+    with pytest.raises(ConfigError, match="choose one of: o, target_f"):
+        validate(cfg)
 
 
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-reg"])

@@ -214,7 +214,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 114 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 126 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
     assert {s.agent for s in specs} == {"fb", "fbperl-reg", "fbperl-light", "vcfb", "mcfb"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
@@ -240,3 +240,5 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert differing == {("agent", "o_network"), ("agent", "b_reg_coef"), ("train", "label")}
     light_mlp = configs["fbperl-reg", "mlp_fbtarget_bdetach_breg1e4"]["agent"]
     assert (light_mlp["in_sample_target"], light_mlp["b_reg_detach_reward"], light_mlp["b_reg_coef"]) == (False, True, 1e-4)
+    qloss = configs["fbperl-reg", "mlp_qloss_bdetach_breg001"]["agent"]
+    assert (qloss["b_reg_bootstrap"], qloss["in_sample_target"], qloss["b_reg_coef"]) == ("target_f", False, 0.01)

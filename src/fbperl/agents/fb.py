@@ -203,7 +203,8 @@ class FBAgent:
 
     def _reads_next_o(self) -> bool:
         """True when the FB step needs O(s', z): for the in-sample target or the B regulariser's bootstrap."""
-        return self.in_sample_value is not None and (self.cfg.agent.in_sample_target or self.cfg.agent.b_reg_coef > 0)
+        a = self.cfg.agent
+        return self.in_sample_value is not None and (a.in_sample_target or (a.b_reg_coef > 0 and a.b_reg_bootstrap == "o"))
 
     def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
         """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
@@ -217,19 +218,28 @@ class FBAgent:
         """T_ij = F^-(s'_i, a'_i, z_i)^T B^-(u_j), min over heads, u = the states B reads (s' unless
         ``measure_state=segment``); O(s', z) replaces F^- with an O network (unless ``in_sample_target=false``),
         read from ``next_o`` where the caller has it."""
+        return self._target_terms(next_obs, z, noise, measure_obs, next_o)[0]
+
+    def _target_terms(self, next_obs, z, noise, measure_obs, next_o=None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(T of :meth:`_target_measure`, min over heads of F^-(s', a', z)^T z where the B regulariser
+        bootstraps with it (``b_reg_bootstrap=target_f``), else None)."""
         a = self.cfg.agent
         target_b = self.target_backward(measure_obs)
         if self._uses_in_sample_target():
-            return (self.in_sample_value(next_obs, z) if next_o is None else next_o) @ target_b.T
+            return (self.in_sample_value(next_obs, z) if next_o is None else next_o) @ target_b.T, None
         if self.model.spec.discrete:
-            return self._discrete_target_measure(next_obs, z, target_b)
-        next_action = self.model.actor(next_obs, z)
-        next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
-        target_f = self.target_forward(next_obs, next_action, z)  # (heads, b, d)
-        return losses.min_over_heads(target_f @ target_b.T)
+            target_f = self._discrete_target_forward(next_obs, z)
+        else:
+            next_action = self.model.actor(next_obs, z)
+            next_action = losses.smoothed_target_action(next_action, noise, a.policy_noise, a.noise_clip)
+            target_f = self.target_forward(next_obs, next_action, z)  # (heads, b, d)
+        target_f_dot_z = None
+        if a.b_reg_coef > 0 and a.b_reg_bootstrap == "target_f":
+            target_f_dot_z = losses.min_over_heads((target_f * z).sum(-1))
+        return losses.min_over_heads(target_f @ target_b.T), target_f_dot_z
 
-    def _discrete_target_measure(self, next_obs, z, target_b):
-        """T_ij = min_k F^-_k(s'_i, a'_i, z_i)^T B^-(s'_j), a'_i greedy (or softmax) on min_k F^-_k . z."""
+    def _discrete_target_forward(self, next_obs, z):
+        """F^-_k(s'_i, a'_i, z_i) per head k, a'_i greedy (or softmax-weighted) on min_k F^-_k . z."""
         b, n = next_obs.shape[0], self.model.spec.action_dim
         actions = torch.eye(n, device=self.device).repeat(b, 1)
         target_f = self.target_forward(next_obs.repeat_interleave(n, 0), actions, z.repeat_interleave(n, 0))
@@ -239,8 +249,7 @@ class FBAgent:
             weights = torch.softmax(q / self.cfg.agent.softmax_temperature, -1)
         else:
             weights = nn.functional.one_hot(q.argmax(-1), n).to(target_f.dtype)
-        chosen = (weights[None, :, :, None] * target_f).sum(2)  # (heads, b, d)
-        return losses.min_over_heads(chosen @ target_b.T)
+        return (weights[None, :, :, None] * target_f).sum(2)  # (heads, b, d)
 
     def _update_fb(self, batch: Batch, z: torch.Tensor | None, mix=None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """The FB step; returns its metrics and the training z (formed from ``mix`` when z is None)."""
@@ -283,7 +292,11 @@ class FBAgent:
         with torch.no_grad(), self._autocast():
             # O(s', z) once, for the in-sample target and the B regulariser's (stop-gradient) bootstrap
             next_o = self.in_sample_value(next_obs, z) if self._reads_next_o() else None
-            target_measure = self._target_measure(next_obs, z, noise, measure_obs, next_o).float()
+            target_measure, target_f_dot_z = self._target_terms(next_obs, z, noise, measure_obs, next_o)
+            target_measure = target_measure.float()
+            bootstrap = None  # the B regulariser's gamma-term: O(s', z)^T z, or FB's own target (eq. 4.7)
+            if a.b_reg_coef > 0:
+                bootstrap = target_f_dot_z.float() if a.b_reg_bootstrap == "target_f" else (next_o.float() * z).sum(-1)
         with self._autocast():
             action = self.model.encode_action(action)
             forward = self.model.forward_map(obs, action, z)  # (heads, b, d)
@@ -299,12 +312,12 @@ class FBAgent:
                    "ortho_diag": ortho_diag.detach()}
         f_dot_z = losses.min_over_heads((forward.float() * z).sum(-1))  # (b,)
         if self.in_sample_value is not None:
-            total = total + self._in_sample_terms(obs, next_o, z, forward, f_dot_z, backward, discount, metrics)
+            total = total + self._in_sample_terms(obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics)
         return total, metrics, forward, backward, f_dot_z, z
 
-    def _in_sample_terms(self, obs, next_o, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
-        """Expectile loss for O on dataset actions, and the implicit-reward B regulariser (``next_o`` = O(s', z),
-        computed without a graph: the regulariser treats it as a constant)."""
+    def _in_sample_terms(self, obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+        """Expectile loss for O on dataset actions, and the implicit-reward B regulariser (``bootstrap`` = O(s', z)^T z,
+        or F^-(s', pi(s'), z)^T z with ``b_reg_bootstrap=target_f``, computed without a graph: a constant)."""
         a = self.cfg.agent
         o_vector = self.in_sample_value(obs, z)
         o_dot_z = (o_vector * z).sum(-1)
@@ -317,8 +330,7 @@ class FBAgent:
             metrics["o_orthogonal_loss"] = o_orth.detach()
             term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
-            next_o_dot_z = (next_o.float() * z).sum(-1)
-            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, next_o_dot_z, discount, a.b_reg_ridge,
+            b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, bootstrap, discount, a.b_reg_ridge,
                                               a.b_reg_detach_reward, a.b_reg_detach_covariance)
             metrics["b_reg_loss"] = b_reg.detach()
             term = term + a.b_reg_coef * b_reg
