@@ -543,7 +543,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError("b_reg_bootstrap=target_f bootstraps the B regulariser with FB's own target "
                           "F^-(s', pi(s'), z): it needs in_sample_target=false")
     if a.b_reg_coef > 0 and not a.o_network:
-        raise ConfigError("b_reg_coef > 0 needs o_network=true (its target uses O(s', z))")
+        raise ConfigError("b_reg_coef > 0 needs o_network=true (the regulariser comes with FB-PERL-regularized's O "
+                          "network; its default bootstrap is O(s', z))")
     if a.b_reg_coef > 0 and a.batch_size < a.z_dim:
         raise ConfigError(f"b_reg_coef > 0 needs batch_size >= z_dim ({a.batch_size} < {a.z_dim}): "
                           "the B regulariser inverts the batch covariance of B")

@@ -239,6 +239,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
                  if fb[section][key] != mlp_base[section][key]}
     assert differing == {("agent", "o_network"), ("agent", "b_reg_coef"), ("train", "label")}
     light_mlp = configs["fbperl-reg", "mlp_fbtarget_bdetach_breg1e4"]["agent"]
-    assert (light_mlp["in_sample_target"], light_mlp["b_reg_detach_reward"], light_mlp["b_reg_coef"]) == (False, True, 1e-4)
+    assert (light_mlp["in_sample_target"], light_mlp["b_reg_detach_reward"], light_mlp["b_reg_coef"]) == \
+        (False, True, 1e-4)
     qloss = configs["fbperl-reg", "mlp_qloss_bdetach_breg001"]["agent"]
     assert (qloss["b_reg_bootstrap"], qloss["in_sample_target"], qloss["b_reg_coef"]) == ("target_f", False, 0.01)

@@ -204,7 +204,8 @@ class FBAgent:
     def _reads_next_o(self) -> bool:
         """True when the FB step needs O(s', z): for the in-sample target or the B regulariser's bootstrap."""
         a = self.cfg.agent
-        return self.in_sample_value is not None and (a.in_sample_target or (a.b_reg_coef > 0 and a.b_reg_bootstrap == "o"))
+        regulariser_reads_o = a.b_reg_coef > 0 and a.b_reg_bootstrap == "o"
+        return self.in_sample_value is not None and (a.in_sample_target or regulariser_reads_o)
 
     def _target_noise(self, next_obs: torch.Tensor) -> torch.Tensor | None:
         """The TD3 smoothing noise of the target action (drawn before, and outside, the compiled FB terms)."""
