@@ -33,8 +33,11 @@
 # (`mlp_ridge`), FB's target with the ridge (`mlp_fbtarget_ridge`), and FB's target with the regulariser detached
 # from B at 0.01, 1e-3 and 1e-4 (`mlp_fbtarget_bdetach_breg001`, `_breg1e3`, `_breg1e4`); and the regulariser
 # bootstrapped with FB's own target instead of O (`b_reg_bootstrap: target_f`, thesis eq. 4.7), detached from B:
-# controllable_agent's implicit-reward Q-loss, at 0.01 and 0.1 (`mlp_qloss_bdetach_breg001`, `_breg01`).
-# 3 seeds, 2 datasets: 126 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+# controllable_agent's implicit-reward Q-loss, at 0.01 and 0.1 (`mlp_qloss_bdetach_breg001`, `_breg01`); and the
+# implicit reward whitened (`b_reg_reward: whitened`, r_hat = B(s')^T z, no covariance inverse) in that Q-loss at 0.01
+# and 0.1, at 0.01 with its gradient into B, and at 0.01 with O's bootstrap (`mlp_qloss_whiten_*`,
+# `mlp_fbtarget_whiten_bdetach_breg001`).
+# 3 seeds, 2 datasets: 150 runs. What has run, with results: docs/results/narrow_data_recipe.md.
 name: narrow_actions
 description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3 and 1.0) - fb, fbperl-light, fbperl-reg variants, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]
@@ -90,12 +93,23 @@ variants:
                               b_reg_coef: 0.01}
   mlp_qloss_bdetach_breg01: {<<: *fb_networks, in_sample_target: false, b_reg_bootstrap: target_f, b_reg_detach_reward: true,
                              b_reg_coef: 0.1}
+  # the implicit reward whitened, r_hat = B(s')^T z (b_reg_reward: whitened): no inverse of the ill-conditioned
+  # batch covariance; the Q-loss form at 0.01 and 0.1, the same with its gradient into B, and O's bootstrap
+  mlp_qloss_whiten_bdetach_breg001: {<<: *fb_networks, in_sample_target: false, b_reg_bootstrap: target_f,
+                                     b_reg_reward: whitened, b_reg_detach_reward: true, b_reg_coef: 0.01}
+  mlp_qloss_whiten_bdetach_breg01: {<<: *fb_networks, in_sample_target: false, b_reg_bootstrap: target_f,
+                                    b_reg_reward: whitened, b_reg_detach_reward: true, b_reg_coef: 0.1}
+  mlp_qloss_whiten_breg001: {<<: *fb_networks, in_sample_target: false, b_reg_bootstrap: target_f,
+                             b_reg_reward: whitened, b_reg_coef: 0.01}
+  mlp_fbtarget_whiten_bdetach_breg001: {<<: *fb_networks, in_sample_target: false, b_reg_reward: whitened,
+                                        b_reg_detach_reward: true, b_reg_coef: 0.01}
 exclude:  # the agents other than fbperl-reg run as they are (base) only
   - agent: [fb, fbperl-light, vcfb, mcfb]
     variant: [ridge, ridge_tau09, fbtarget_ridge, ridge_cdetach, fbtarget_bdetach_breg001, fbtarget_bdetach_breg1e4,
               fbtarget_bdetach_tau099_breg001, fbtarget_ridge_breg001, mlp_base, mlp_ridge, mlp_fbtarget_ridge,
               mlp_fbtarget_bdetach_breg001, mlp_fbtarget_bdetach_breg1e3, mlp_fbtarget_bdetach_breg1e4,
-              mlp_qloss_bdetach_breg001, mlp_qloss_bdetach_breg01]
+              mlp_qloss_bdetach_breg001, mlp_qloss_bdetach_breg01, mlp_qloss_whiten_bdetach_breg001,
+              mlp_qloss_whiten_bdetach_breg01, mlp_qloss_whiten_breg001, mlp_fbtarget_whiten_bdetach_breg001]
 resources:
   cpus_per_run: 1
   max_retries: 1

@@ -72,6 +72,10 @@ class AgentConfig:
     # "target_f" = F^-(s', pi(s', z), z)^T z, FB's own greedy target (thesis eq. 4.7, controllable_agent's
     # implicit-reward Q-loss); needs in_sample_target=false
     b_reg_bootstrap: str = "o"
+    # the regulariser's implicit reward: "inverse_covariance" = r_hat = B(s')^T ((1/b) B^T B)^-1 z (SPEC/Alg. 5.2);
+    # "whitened" = B(s')^T z, the same reward where B is orthonormal (the orthonormality loss's aim, and FB's own
+    # reward inference z = E[B r]), without the inverse of an ill-conditioned batch covariance
+    b_reg_reward: str = "inverse_covariance"
     # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
     # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
     transition_steps: int = 1
@@ -539,6 +543,11 @@ def validate(cfg: Config) -> None:
                           "and b_reg_coef > 0 (without them use fb or fbperl-light)")
     if a.b_reg_bootstrap not in ("o", "target_f"):
         raise ConfigError(f"b_reg_bootstrap={a.b_reg_bootstrap!r} is not valid; choose one of: o, target_f")
+    if a.b_reg_reward not in ("inverse_covariance", "whitened"):
+        raise ConfigError(f"b_reg_reward={a.b_reg_reward!r} is not valid; choose one of: inverse_covariance, whitened")
+    if a.b_reg_reward == "whitened" and (a.b_reg_ridge > 0 or a.b_reg_detach_covariance):
+        raise ConfigError("b_reg_reward=whitened has no covariance to invert: b_reg_ridge and "
+                          "b_reg_detach_covariance do not apply")
     if a.b_reg_bootstrap == "target_f" and a.in_sample_target:
         raise ConfigError("b_reg_bootstrap=target_f bootstraps the B regulariser with FB's own target "
                           "F^-(s', pi(s'), z): it needs in_sample_target=false")

@@ -126,7 +126,7 @@ def orthogonal_regression_loss(forward: torch.Tensor, o_vector: torch.Tensor, z:
 
 
 def implicit_reward(backward: torch.Tensor, z: torch.Tensor, ridge: float = 0.0,
-                    detach_covariance: bool = False) -> torch.Tensor:
+                    detach_covariance: bool = False, whitened: bool = False) -> torch.Tensor:
     """r_hat_i = B_i^T ((1/b) B^T B + ridge I)^{-1} z_i, computed in fp32 (the inverse is unsafe in bf16).
 
     ``ridge`` = 0 is SPEC's exact inverse. A small ridge keeps it finite when (1/b) B^T B is rank
@@ -134,8 +134,11 @@ def implicit_reward(backward: torch.Tensor, z: torch.Tensor, ridge: float = 0.0,
     range, the ridge then acts as its pseudo-inverse there (eigenvalues average 1 on the sqrt(d) sphere).
     ``detach_covariance``: the covariance (and so its inverse) is a constant, and r_hat_i's gradient
     reaches B through its own row B_i only (d r_hat_i / d B_i = C^{-1} z_i); SPEC differentiates through C^{-1}.
+    ``whitened``: r_hat_i = B_i^T z_i, the reward above when B is orthonormal (C = I); no inverse is formed.
     """
     b32 = backward.float()
+    if whitened:
+        return (b32 * z.float()).sum(-1)
     cov_rows = b32.detach() if detach_covariance else b32
     cov = cov_rows.T @ cov_rows / b32.shape[0]
     if ridge > 0:
@@ -153,15 +156,16 @@ def b_regulariser_loss(
     ridge: float = 0.0,
     detach_reward: bool = False,
     detach_covariance: bool = False,
+    whitened: bool = False,
 ) -> torch.Tensor:
     """L_B = mean_i (F(s_i, a_i, z_i)^T z_i - [r_hat(s'_i) + gamma sg(O(s'_i, z_i)^T z_i)])^2.
 
     The gradient flows into B through r_hat (SPEC/thesis) and into F; O's term is detached.
     ``detach_reward``: r_hat is a constant too, so L_B trains F only (as controllable_agent's
     implicit-reward Q-loss treats its reward). ``detach_covariance``: B is trained through r_hat's
-    B_i factor but not through the covariance's inverse (:func:`implicit_reward`).
+    B_i factor but not through the covariance's inverse (:func:`implicit_reward`). ``whitened``: r_hat = B^T z.
     """
-    reward = implicit_reward(next_backward, z, ridge, detach_covariance)
+    reward = implicit_reward(next_backward, z, ridge, detach_covariance, whitened)
     if detach_reward:
         reward = reward.detach()
     target = reward + discount * next_o_dot_z.detach()

@@ -177,6 +177,39 @@ def test_b_regulariser_bootstrap_is_validated():
         validate(cfg)
 
 
+def test_whitened_b_regulariser_rewards_b_dot_z_in_the_agents_loss():
+    """b_reg_reward=whitened: L_B = mean (F.z - B(s').z - gamma F^-(s', a', z).z)^2, no covariance inverse."""
+    no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}
+    agent = build("fbperl-reg", in_sample_target=False, b_reg_bootstrap="target_f", b_reg_reward="whitened",
+                  b_reg_detach_reward=True, **no_dropout)
+    batch = make_batch()
+    z = agent.sample_z(batch.next_obs)
+    noise = agent._target_noise(batch.next_obs)
+    discount = agent._discount(batch)
+    args = (batch.obs, batch.action, batch.next_obs, batch.next_obs, z, discount, noise)
+    with torch.no_grad():
+        _, metrics, _, backward, f_dot_z, _ = agent._fb_terms(*args)
+        action = (agent.model.actor(batch.next_obs, z) + (0.2 * noise).clamp(-0.3, 0.3)).clamp(-1, 1)
+        target_q = (agent.target_forward(batch.next_obs, action, z) * z).sum(-1).min(0).values
+        by_hand = (f_dot_z - (backward * z).sum(-1) - discount * target_q).pow(2).mean()
+        inverse = (f_dot_z - losses.implicit_reward(backward, z) - discount * target_q).pow(2).mean()
+    torch.testing.assert_close(metrics["b_reg_loss"], by_hand)
+    assert not torch.allclose(by_hand, inverse)  # a random B is not orthonormal: the two rewards differ
+    assert agent.update(batch)["b_reg_loss"].isfinite()
+
+
+def test_b_regulariser_reward_is_validated():
+    cfg = config_for("fbperl-reg", "demo")
+    set_key(cfg, "b_reg_reward", "whitened")
+    validate(cfg)
+    set_key(cfg, "b_reg_ridge", 0.1)
+    with pytest.raises(ConfigError, match="b_reg_reward=whitened has no covariance to invert"):
+        validate(cfg)
+    set_key(cfg, "b_reg_reward", "pinv")
+    with pytest.raises(ConfigError, match="choose one of: inverse_covariance, whitened"):
+        validate(cfg)
+
+
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-reg"])
 def test_targets_get_no_gradient_and_move_by_polyak_only(agent_name):
     agent = build(agent_name)

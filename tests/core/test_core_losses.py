@@ -220,6 +220,23 @@ def test_implicit_reward_with_a_detached_covariance_has_the_same_value_and_a_row
     assert not torch.allclose(literal.grad, backward.grad)  # SPEC's gradient also differentiates C^{-1}
 
 
+def test_whitened_implicit_reward_is_b_dot_z_with_no_inverse():
+    # B and Z of test_implicit_reward_by_hand: r_hat_i = B_i^T z_i, the exact reward when (1/b) B^T B = I
+    backward = B.clone().requires_grad_(True)
+    reward = losses.implicit_reward(backward, Z, whitened=True)
+    torch.testing.assert_close(reward.detach(), (B * Z).sum(-1))
+    reward.sum().backward()
+    torch.testing.assert_close(backward.grad, Z)  # d(B_i^T z_i)/dB_i = z_i: no covariance in the graph
+    orthonormal = torch.tensor([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])  # (1/4) B^T B = I
+    zs = torch.tensor([[0.5, 2.0], [1.0, -1.0], [3.0, 0.0], [-2.0, 1.0]])
+    torch.testing.assert_close(losses.implicit_reward(orthonormal, zs, whitened=True),
+                               losses.implicit_reward(orthonormal, zs))
+    # L_B with the whitened reward: r_hat = (1*1 + 0*2, 0*0 + 1*1, 1*3 + 1*(-3)) = (1, 1, 0)
+    f_dot_z, next_o = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([1.0, 0.0, 2.0])
+    # target = r_hat + 0.5 O = (1.5, 1, 1); residual (-0.5, 1, 2): (0.25 + 1 + 4) / 3
+    close(losses.b_regulariser_loss(f_dot_z, B, Z, next_o, 0.5, whitened=True), 5.25 / 3)
+
+
 def test_b_regulariser_loss_value_and_gradient_into_b():
     f_dot_z = torch.tensor([1.0, 2.0, 3.0], requires_grad=True)
     next_b = B.clone().requires_grad_(True)

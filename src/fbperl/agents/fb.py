@@ -332,7 +332,8 @@ class FBAgent:
             term = term + a.o_orthogonal_coef * o_orth
         if a.b_reg_coef > 0:
             b_reg = losses.b_regulariser_loss(f_dot_z, backward, z, bootstrap, discount, a.b_reg_ridge,
-                                              a.b_reg_detach_reward, a.b_reg_detach_covariance)
+                                              a.b_reg_detach_reward, a.b_reg_detach_covariance,
+                                              whitened=a.b_reg_reward == "whitened")
             metrics["b_reg_loss"] = b_reg.detach()
             term = term + a.b_reg_coef * b_reg
         return term
