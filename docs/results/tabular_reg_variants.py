@@ -50,6 +50,19 @@ VARIANTS = {  # name -> (agent, overrides on top of the harness's settings)
                                                        "b_reg_detach_reward": True, "b_reg_coef": 0.01,
                                                        "expectile": 0.99}),
     "fbtarget_ridge_breg001": ("fbperl-reg", {"b_reg_ridge": 0.1, "in_sample_target": False, "b_reg_coef": 0.01}),
+    # the Q-loss form (FB's own bootstrap, thesis eq. 4.7) with the harness's inverse, then whitened
+    "qloss_bdetach_breg001": ("fbperl-reg", {"b_reg_ridge": 1e-3, "in_sample_target": False,
+                                             "b_reg_bootstrap": "target_f", "b_reg_detach_reward": True,
+                                             "b_reg_coef": 0.01}),
+    # the implicit reward whitened (r_hat = B^T z, no inverse, so no ridge) in the Q-loss form (FB's bootstrap)
+    "qloss_whiten_bdetach_breg001": ("fbperl-reg", {"in_sample_target": False, "b_reg_bootstrap": "target_f",
+                                                    "b_reg_reward": "whitened", "b_reg_detach_reward": True,
+                                                    "b_reg_coef": 0.01}),
+    "qloss_whiten_bdetach_breg01": ("fbperl-reg", {"in_sample_target": False, "b_reg_bootstrap": "target_f",
+                                                   "b_reg_reward": "whitened", "b_reg_detach_reward": True,
+                                                   "b_reg_coef": 0.1}),
+    "qloss_whiten_breg001": ("fbperl-reg", {"in_sample_target": False, "b_reg_bootstrap": "target_f",
+                                            "b_reg_reward": "whitened", "b_reg_coef": 0.01}),
 }
 
 

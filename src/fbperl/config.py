@@ -76,6 +76,14 @@ class AgentConfig:
     # "whitened" = B(s')^T z, the same reward where B is orthonormal (the orthonormality loss's aim, and FB's own
     # reward inference z = E[B r]), without the inverse of an ill-conditioned batch covariance
     b_reg_reward: str = "inverse_covariance"
+    # the actor's objective (FB family, continuous actions): "ddpg" = maximise F(s, pi(s, z), z)^T z (SPEC);
+    # "td3_bc" = that scaled by actor_bc_alpha / its batch mean |Q|, plus the mean squared distance of pi(s, z) to
+    # the dataset action (TD3+BC, Fujimoto & Gu 2021); "awr" = regression of pi(s, z) onto the dataset action
+    # weighted by exp(actor_awr_temperature x advantage / its batch std), the advantage F(s, a, z)^T z - O(s, z)^T z
+    # with O as the in-sample value (IQL's policy extraction, Kostrikov et al. 2022; needs o_network)
+    actor_objective: Literal["ddpg", "td3_bc", "awr"] = "ddpg"
+    actor_bc_alpha: float = 2.5  # td3_bc: TD3+BC's alpha (their default)
+    actor_awr_temperature: float = 1.0  # awr: beta, on the advantage in units of its batch standard deviation
     # >1: train on K-step transitions (s_t, a, s_{t+K}) over which the data's action was held (collector
     # option hold >= K); discount is then per K-step transition. Not in SPEC/thesis (1 = its one-step FB).
     transition_steps: int = 1
@@ -541,6 +549,14 @@ def validate(cfg: Config) -> None:
     if not a.in_sample_target and not (a.o_network and a.b_reg_coef > 0):
         raise ConfigError("in_sample_target=false keeps O only for the B regulariser: it needs o_network=true "
                           "and b_reg_coef > 0 (without them use fb or fbperl-light)")
+    if a.actor_objective != "ddpg" and a.algorithm != "fb":
+        raise ConfigError(f"actor_objective={a.actor_objective} is for the FB family; {cfg.agent_name} "
+                          f"(algorithm={a.algorithm}) trains its own actor")
+    if a.actor_objective == "awr" and not a.o_network:
+        raise ConfigError("actor_objective=awr weighs dataset actions by F(s, a, z)^T z - O(s, z)^T z: "
+                          "it needs o_network=true (fbperl-reg)")
+    if a.actor_bc_alpha <= 0 or a.actor_awr_temperature <= 0:
+        raise ConfigError("actor_bc_alpha and actor_awr_temperature must be > 0")
     if a.b_reg_bootstrap not in ("o", "target_f"):
         raise ConfigError(f"b_reg_bootstrap={a.b_reg_bootstrap!r} is not valid; choose one of: o, target_f")
     if a.b_reg_reward not in ("inverse_covariance", "whitened"):

@@ -99,6 +99,29 @@ def actor_loss(q_values: torch.Tensor) -> torch.Tensor:
     return -q_values.mean()
 
 
+def td3_bc_actor_loss(q_values: torch.Tensor, action: torch.Tensor, data_action: torch.Tensor,
+                      alpha: float) -> torch.Tensor:
+    """L_pi = -(alpha / sg(mean_i |Q_i|)) mean_i Q_i + mean_(i,k) (pi(s_i)_k - a_ik)^2: TD3+BC (Fujimoto & Gu
+    2021), the actor pulled towards the dataset's actions, with Q's scale divided out so alpha is unitless."""
+    scale = alpha / q_values.detach().abs().mean().clamp_min(1e-6)
+    return -scale * q_values.mean() + (action - data_action).pow(2).mean()
+
+
+def awr_weights(advantage: torch.Tensor, temperature: float, max_weight: float = 100.0) -> torch.Tensor:
+    """w_i = min(exp(beta A_i / std(A)), max_weight), constants: IQL's advantage weights (clipped at 100 as
+    there), with A in units of its batch standard deviation so that beta does not depend on F.z's scale."""
+    advantage = advantage.detach()
+    return torch.exp(temperature * advantage / advantage.std().clamp_min(1e-6)).clamp(max=max_weight)
+
+
+def awr_actor_loss(action: torch.Tensor, data_action: torch.Tensor, advantage: torch.Tensor,
+                   temperature: float, max_weight: float = 100.0) -> torch.Tensor:
+    """L_pi = mean_i w_i ||pi(s_i) - a_i||^2: advantage-weighted regression of a deterministic actor onto the
+    dataset's actions (IQL's policy extraction with a Gaussian of fixed variance); w of :func:`awr_weights`."""
+    weights = awr_weights(advantage, temperature, max_weight)
+    return (weights * (action - data_action).pow(2).sum(-1)).mean()
+
+
 def expectile_loss(diff: torch.Tensor, expectile: float) -> torch.Tensor:
     """L_2^tau(u) = mean |tau - 1[u < 0]| u^2; tau > 0.5 fits an upper expectile of u's distribution."""
     weight = torch.where(diff < 0, 1.0 - expectile, expectile)

@@ -235,10 +235,57 @@ def test_actor_step_changes_only_the_actor():
     f, b, t_f, t_b = (snapshot(m) for m in (agent.model.forward_map, agent.model.backward_map,
                                              agent.target_forward, agent.target_backward))
     actor = snapshot(agent.model.actor)
-    agent._update_actor(batch.obs, z)
+    agent._update_actor(batch.obs, z, batch.action)
     assert unchanged(agent.model.forward_map, f) and unchanged(agent.model.backward_map, b)
     assert unchanged(agent.target_forward, t_f) and unchanged(agent.target_backward, t_b)
     assert not unchanged(agent.model.actor, actor)
+
+
+def test_awr_actor_regresses_onto_dataset_actions_weighted_by_f_minus_o_and_trains_the_actor_only():
+    agent = build("fbperl-reg", actor_objective="awr", actor_awr_temperature=2.0, f_dropout=0.0, b_dropout=0.0)
+    batch = make_batch()
+    z = agent.sample_z(batch.next_obs)
+    with torch.no_grad():
+        q = (agent.model.forward_map(batch.obs, batch.action, z) * z).sum(-1).min(0).values
+        advantage = q - (agent.in_sample_value(batch.obs, z) * z).sum(-1)
+        weights = torch.exp(2.0 * advantage / advantage.std()).clamp(max=100.0)
+        by_hand = (weights * (agent.model.actor(batch.obs, z) - batch.action).pow(2).sum(-1)).mean()
+    loss, q_data = agent._actor_terms(batch.obs, z, batch.action)
+    torch.testing.assert_close(loss, by_hand)
+    torch.testing.assert_close(q_data, q)
+    others = [snapshot(m) for m in (agent.model.forward_map, agent.model.backward_map, agent.in_sample_value)]
+    actor = snapshot(agent.model.actor)
+    agent._update_actor(batch.obs, z, batch.action)
+    assert all(unchanged(m, before) for m, before in
+               zip((agent.model.forward_map, agent.model.backward_map, agent.in_sample_value), others))
+    assert not unchanged(agent.model.actor, actor)
+
+
+def test_td3_bc_actor_adds_the_pull_towards_dataset_actions():
+    agent = build("fb", actor_objective="td3_bc", actor_bc_alpha=2.5)
+    batch = make_batch()
+    z = agent.sample_z(batch.next_obs)
+    loss, q = agent._actor_terms(batch.obs, z, batch.action)
+    with torch.no_grad():
+        bc = (agent.model.actor(batch.obs, z) - batch.action).pow(2).mean()
+    torch.testing.assert_close(loss, -2.5 * q.mean() / q.abs().mean() + bc)
+    assert agent.update(batch)["actor_loss"].isfinite()
+
+
+def test_actor_objective_is_validated():
+    for agent_name, key, value, message in (
+            ("fb", "actor_objective", "awr", "needs o_network=true"),
+            ("hilp", "actor_objective", "td3_bc", "is for the FB family"),
+            ("fb", "actor_objective", "bc", "choose one of: ddpg, td3_bc, awr"),
+            ("fb", "actor_bc_alpha", 0.0, "must be > 0")):
+        cfg = config_for(agent_name, "demo")
+        with pytest.raises(ConfigError, match=message):
+            set_key(cfg, key, value)  # a name outside the choices fails here, the rest in validate
+            validate(cfg)
+    cfg = config_for("fb", "demo")
+    set_key(cfg, "actor_objective", "td3_bc")
+    with pytest.raises(ConfigError, match="needs a continuous action space"):
+        make_agent(cfg, OBS_DIM, 4, discrete=True)
 
 
 @pytest.mark.parametrize("agent_name", ["fb", "fbperl-reg"])

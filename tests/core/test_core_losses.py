@@ -254,6 +254,31 @@ def test_b_regulariser_loss_value_and_gradient_into_b():
     close(losses.b_regulariser_loss(f_dot_z, B, Z, next_o, torch.tensor([0.5, 1.0, 0.0])), 11.25 / 3)
 
 
+def test_td3_bc_actor_loss_by_hand():
+    q = torch.tensor([2.0, -4.0, 6.0], requires_grad=True)  # mean |Q| = 4, mean Q = 4/3
+    action = torch.tensor([[0.5, 0.0], [1.0, -1.0], [0.0, 0.0]])
+    data = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])  # squared errors 0.25, 1, 1 over 6 entries
+    loss = losses.td3_bc_actor_loss(q, action, data, alpha=2.5)
+    close(loss, -2.5 / 4 * 4 / 3 + 2.25 / 6)
+    loss.backward()
+    torch.testing.assert_close(q.grad, torch.full((3,), -2.5 / 4 / 3))  # the scale is a constant
+
+
+def test_awr_weights_and_actor_loss_by_hand():
+    advantage = torch.tensor([1.0, -1.0, 0.0, 10.0])
+    std = float(advantage.std())  # 5.1153 (unbiased)
+    weights = losses.awr_weights(advantage, temperature=2.0, max_weight=10.0)
+    expected = torch.tensor([math.exp(2 / std), math.exp(-2 / std), 1.0, 10.0])  # exp(20 / std) = 50 -> 10
+    torch.testing.assert_close(weights, expected)
+    torch.testing.assert_close(losses.awr_weights(advantage * 100, 2.0, 10.0), expected)  # scale-free
+    action = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 0.5]], requires_grad=True)
+    data = torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 2.0], [0.0, 0.0]])  # squared distances 1, 0, 4, 0.25
+    loss = losses.awr_actor_loss(action, data, advantage, temperature=2.0, max_weight=10.0)
+    close(loss, float(expected[0] * 1 + expected[2] * 4 + 10.0 * 0.25) / 4)
+    loss.backward()  # d/d pi_i = 2 w_i (pi_i - a_i) / b; nothing flows into the advantage
+    torch.testing.assert_close(action.grad[3], torch.tensor([0.0, 2 * 10.0 * 0.5 / 4]))
+
+
 def test_smoothed_target_action_clips_noise_then_action():
     action = torch.tensor([0.5, 0.9, -0.95, 0.0])
     noise = torch.tensor([1.0, 2.0, -1.0, -3.0])

@@ -91,7 +91,7 @@ def test_the_actor_step_receives_the_mixed_z():
     batch = batches(1)[0]
     seen = []
     update_actor = agent._update_actor
-    agent._update_actor = lambda obs, z: seen.append(z.detach().clone()) or update_actor(obs, z)
+    agent._update_actor = lambda obs, z, *rest: seen.append(z.detach().clone()) or update_actor(obs, z, *rest)
     agent.update(batch)
     expected = reference.sample_z(batch.next_obs)
     gaussian, _, use_backward = draw_training_z(BATCH, 16, 0.5, torch.Generator().manual_seed(1), torch.device("cpu"))

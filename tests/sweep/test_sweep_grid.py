@@ -214,7 +214,8 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 150 and {s.variant for s in specs if s.agent != "fbperl-reg"} == {"base"}
+    assert len(specs) == 168 and {s.variant for s in specs if s.agent not in ("fb", "fbperl-reg")} == {"base"}
+    assert {s.variant for s in specs if s.agent == "fb"} == {"base", "td3bc"}
     assert {s.agent for s in specs} == {"fb", "fbperl-reg", "fbperl-light", "vcfb", "mcfb"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
                 for s in specs if s.agent == "fbperl-reg" and s.seed == 0}
@@ -246,3 +247,6 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     whitened = configs["fbperl-reg", "mlp_qloss_whiten_breg001"]["agent"]
     assert (whitened["b_reg_reward"], whitened["b_reg_detach_reward"], whitened["b_reg_bootstrap"]) == \
         ("whitened", False, "target_f")
+    awr = configs["fbperl-reg", "mlp_awr_whiten_bdetach_breg001"]["agent"]
+    assert (awr["actor_objective"], awr["in_sample_target"], awr["b_reg_reward"]) == ("awr", True, "whitened")
+    assert configs["fb", "td3bc"]["agent"]["actor_objective"] == "td3_bc"

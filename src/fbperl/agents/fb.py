@@ -29,7 +29,7 @@ from fbperl.agents import conservative
 from fbperl.agents.training import frozen_copy, make_optimizer, make_scheduler, transition_discount
 from fbperl.agents.value_regularisers import build_value_regulariser
 from fbperl.batch import Batch
-from fbperl.config import Config, TrainConfig, validate_for_device
+from fbperl.config import Config, ConfigError, TrainConfig, validate_for_device
 from fbperl.model import FBModel, ModelSpec, draw_training_z, sample_training_z
 from fbperl.nets import OutOfSampleValue
 from fbperl.nets.init import init_weights
@@ -51,6 +51,9 @@ class FBAgent:
         a = cfg.agent
         torch.manual_seed(cfg.train.seed)
         spec = ModelSpec.from_config(cfg, obs_dim, action_dim, discrete, domain=domain)
+        if discrete and a.actor_objective != "ddpg":
+            raise ConfigError(f"actor_objective={a.actor_objective} regresses onto dataset actions: it needs a "
+                              "continuous action space (discrete FB acts greedily on its Q, with no actor)")
         self.model = FBModel(spec)
         self.in_sample_value = None
         if a.o_network:
@@ -179,7 +182,7 @@ class FBAgent:
             z, mix = self.sample_z(batch.next_obs), None
         metrics, z = self._update_fb(batch, z, mix)
         if self.model.actor is not None:
-            metrics.update(self._update_actor(batch.obs, z))
+            metrics.update(self._update_actor(batch.obs, z, batch.action))
         if cuda_graphs:
             metrics = {k: v.clone() for k, v in metrics.items()}  # out of the graphs' static buffers
         self._update_targets()
@@ -352,16 +355,31 @@ class FBAgent:
             metrics["conservative_alpha_loss"] = alpha_loss.detach()
         return conservative.conservative_loss(self.log_alpha, gap, sampled, z, metrics)
 
-    def _update_actor(self, obs: torch.Tensor, z: torch.Tensor) -> dict[str, torch.Tensor]:
-        loss, q = self._call("actor", self._actor_terms_fn, self._actor_terms, obs, z)
+    def _update_actor(self, obs: torch.Tensor, z: torch.Tensor,
+                      data_action: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """One actor step; ``data_action`` (the batch's actions) is read by the td3_bc and awr objectives."""
+        loss, q = self._call("actor", self._actor_terms_fn, self._actor_terms, obs, z, data_action)
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward(inputs=list(self.model.actor.parameters()))  # F's weight gradients are not needed
         self.actor_optimizer.step()
         return {"actor_loss": loss.detach(), "actor_q": q.detach().mean()}
 
-    def _actor_terms(self, obs: torch.Tensor, z: torch.Tensor, detach_forward: bool = False):
-        """(actor loss, min_heads F(s, pi(s, z), z)^T z); ``detach_forward``: F's weights as constants."""
+    def _actor_terms(self, obs: torch.Tensor, z: torch.Tensor, data_action: torch.Tensor | None = None,
+                     detach_forward: bool = False):
+        """(actor loss, min_heads F(s, pi(s, z), z)^T z); ``detach_forward``: F's weights as constants.
+
+        ``actor_objective``: ddpg (SPEC) maximises that Q; td3_bc adds the pull towards the dataset action
+        ``data_action``; awr regresses onto it with advantage weights and returns Q at the dataset action.
+        """
+        a = self.cfg.agent
         forward_map = self.model.forward_map
+        if a.actor_objective == "awr":
+            with torch.no_grad(), self._autocast():
+                q = losses.min_over_heads((forward_map(obs, data_action, z).float() * z).sum(-1))
+                advantage = q - (self.in_sample_value(obs, z).float() * z).sum(-1)
+            with self._autocast():
+                action = self.model.actor(obs, z)
+            return losses.awr_actor_loss(action.float(), data_action, advantage, a.actor_awr_temperature), q
         with self._autocast():
             action = self.model.actor(obs, z)
             if detach_forward:
@@ -370,6 +388,8 @@ class FBAgent:
             else:
                 forward = forward_map(obs, action, z)
         q = losses.min_over_heads((forward.float() * z).sum(-1))
+        if a.actor_objective == "td3_bc":
+            return losses.td3_bc_actor_loss(q, action.float(), data_action, a.actor_bc_alpha), q
         return losses.actor_loss(q), q
 
     @torch.no_grad()
