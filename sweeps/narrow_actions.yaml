@@ -38,8 +38,8 @@
 # and 0.1, at 0.01 with its gradient into B, and at 0.01 with O's bootstrap (`mlp_qloss_whiten_*`,
 # `mlp_fbtarget_whiten_bdetach_breg001`); and the actor kept on the data's actions (`actor_objective`):
 # advantage-weighted regression with O as the value for fbperl-reg (`mlp_awr_*`, `mlp_fbtarget_awr_*`, with the
-# whitened regulariser) and TD3+BC for fb (`td3bc`).
-# 3 seeds, 2 datasets: 168 runs. What has run, with results: docs/results/narrow_data_recipe.md.
+# whitened regulariser; `mlp_awr5_*` with the temperature at 5) and TD3+BC for fb (`td3bc`).
+# 3 seeds, 2 datasets: 174 runs. What has run, with results: docs/results/narrow_data_recipe.md.
 name: narrow_actions
 description: regulariser study on narrow-action maze data (held waypoint controller, noise 0.3 and 1.0) - fb, fbperl-light, fbperl-reg variants, 3 seeds
 agents: [fb, fbperl-reg, fbperl-light, vcfb, mcfb]
@@ -112,6 +112,8 @@ variants:
                                    b_reg_detach_reward: true, b_reg_coef: 0.01}
   mlp_fbtarget_awr_whiten_bdetach_breg001: {<<: *fb_networks, in_sample_target: false, actor_objective: awr,
                                             b_reg_reward: whitened, b_reg_detach_reward: true, b_reg_coef: 0.01}
+  mlp_awr5_whiten_bdetach_breg001: {<<: *fb_networks, actor_objective: awr, actor_awr_temperature: 5.0,
+                                    b_reg_reward: whitened, b_reg_detach_reward: true, b_reg_coef: 0.01}
   td3bc: {actor_objective: td3_bc}
 exclude:  # the agents other than fbperl-reg run as they are (base) only, and fb with td3bc
   - agent: [fb, fbperl-light, vcfb, mcfb]
@@ -120,7 +122,7 @@ exclude:  # the agents other than fbperl-reg run as they are (base) only, and fb
               mlp_fbtarget_bdetach_breg001, mlp_fbtarget_bdetach_breg1e3, mlp_fbtarget_bdetach_breg1e4,
               mlp_qloss_bdetach_breg001, mlp_qloss_bdetach_breg01, mlp_qloss_whiten_bdetach_breg001,
               mlp_qloss_whiten_bdetach_breg01, mlp_qloss_whiten_breg001, mlp_fbtarget_whiten_bdetach_breg001,
-              mlp_awr_whiten_bdetach_breg001, mlp_fbtarget_awr_whiten_bdetach_breg001]
+              mlp_awr_whiten_bdetach_breg001, mlp_fbtarget_awr_whiten_bdetach_breg001, mlp_awr5_whiten_bdetach_breg001]
   - {agent: [fbperl-reg, fbperl-light, vcfb, mcfb], variant: td3bc}
 resources:
   cpus_per_run: 1

@@ -214,7 +214,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
     assert [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 0.3}, {"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 168 and {s.variant for s in specs if s.agent not in ("fb", "fbperl-reg")} == {"base"}
+    assert len(specs) == 174 and {s.variant for s in specs if s.agent not in ("fb", "fbperl-reg")} == {"base"}
     assert {s.variant for s in specs if s.agent == "fb"} == {"base", "td3bc"}
     assert {s.agent for s in specs} == {"fb", "fbperl-reg", "fbperl-light", "vcfb", "mcfb"}
     resolved = {s.variant: resolve_config(s.agent, overrides=s.config_overrides(), domain=s.domain).agent
