@@ -209,6 +209,20 @@ def test_every_shipped_sweep_file_expands_and_every_run_resolves(path, tmp_path)
         resolve_config(spec.agent, overrides=spec.config_overrides(), domain=spec.domain)
 
 
+def test_narrow_walker_sweep_differs_from_fb_by_the_whitened_regulariser_alone(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "narrow_walker.yaml")
+    specs = expand(sweep, tmp_path)
+    assert len(specs) == 9 and {s.domain for s in specs} == {"walker"}
+    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
+                                                                        domain=s.domain))
+               for s in specs if s.seed == 0}
+    fb, reg = configs["fb", "base"], configs["fbperl-reg", "mlp_qloss_whiten_breg001"]
+    differing = {key for section in ("agent", "arch", "train") for key in fb[section]
+                 if fb[section][key] != reg[section][key]}
+    assert differing == {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "label"}
+    assert configs["fbperl-reg", "mlp_qloss_whiten_bdetach_breg001"]["agent"]["b_reg_detach_reward"] is True
+
+
 def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_path):
     sweep = load_sweep(REPO / "sweeps" / "narrow_actions.yaml")
     assert [e.collect["algo"] for e in sweep.datasets] == ["waypoint", "waypoint"]
