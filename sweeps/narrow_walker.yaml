@@ -34,8 +34,8 @@ overrides:
 variants:
   base: {}
   mlp_qloss_whiten_breg001: &whitened {f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1, optimizer: adam,
-                                       weight_init: false, q_heads: 2, in_sample_target: false, b_reg_bootstrap: target_f,
-                                       b_reg_reward: whitened, b_reg_coef: 0.01}
+                                       weight_init: false, q_heads: 2, in_sample_target: false,
+                                       b_reg_bootstrap: target_f, b_reg_reward: whitened, b_reg_coef: 0.01}
   mlp_qloss_whiten_bdetach_breg001: {<<: *whitened, b_reg_detach_reward: true}
 exclude:
   - {agent: fb, variant: [mlp_qloss_whiten_breg001, mlp_qloss_whiten_bdetach_breg001]}
