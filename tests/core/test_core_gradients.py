@@ -139,12 +139,9 @@ def test_without_the_in_sample_target_fbperl_reg_bootstraps_with_fbs_own_target_
     assert {"o_loss", "b_reg_loss"} <= set(metrics)  # O still trains, for the B regulariser's bootstrap
 
 
-def test_b_regulariser_bootstrapped_with_fbs_target_is_the_implicit_reward_q_loss_and_ignores_o():
-    """b_reg_bootstrap=target_f: L_B = mean (F.z - r_hat(s') - gamma F^-(s', a', z).z)^2 (thesis eq. 4.7), a' the
-    smoothed target action of FB's own target; O neither enters it nor is read for it."""
-    no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}  # two calls of the FB terms draw the same F and B
-    agent = build("fbperl-reg", in_sample_target=False, b_reg_bootstrap="target_f", b_reg_ridge=0.1, **no_dropout)
-    assert not agent._reads_next_o()
+def q_loss_terms(agent):
+    """The FB terms of one batch for an agent bootstrapping its regulariser with FB's target, and that target by
+    hand: (the terms' arguments, metrics, B(s'), F.z, z, discount, F^-(s', a', z).z with a' the smoothed action)."""
     batch = make_batch()
     z = agent.sample_z(batch.next_obs)
     noise = agent._target_noise(batch.next_obs)
@@ -154,6 +151,17 @@ def test_b_regulariser_bootstrapped_with_fbs_target_is_the_implicit_reward_q_los
         _, metrics, _, backward, f_dot_z, _ = agent._fb_terms(*args)
         action = (agent.model.actor(batch.next_obs, z) + (0.2 * noise).clamp(-0.3, 0.3)).clamp(-1, 1)
         target_q = (agent.target_forward(batch.next_obs, action, z) * z).sum(-1).min(0).values
+    return args, metrics, backward, f_dot_z, z, discount, target_q
+
+
+def test_b_regulariser_bootstrapped_with_fbs_target_is_the_implicit_reward_q_loss_and_ignores_o():
+    """b_reg_bootstrap=target_f: L_B = mean (F.z - r_hat(s') - gamma F^-(s', a', z).z)^2 (thesis eq. 4.7), a' the
+    smoothed target action of FB's own target; O neither enters it nor is read for it."""
+    no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}  # two calls of the FB terms draw the same F and B
+    agent = build("fbperl-reg", in_sample_target=False, b_reg_bootstrap="target_f", b_reg_ridge=0.1, **no_dropout)
+    assert not agent._reads_next_o()
+    args, metrics, backward, f_dot_z, z, discount, target_q = q_loss_terms(agent)
+    with torch.no_grad():
         reward = losses.implicit_reward(backward, z, ridge=0.1)
         by_hand = (f_dot_z - reward - discount * target_q).pow(2).mean()
         torch.nn.init.constant_(next(agent.in_sample_value.parameters()), 3.0)  # O changed: L_B is not
@@ -182,20 +190,13 @@ def test_whitened_b_regulariser_rewards_b_dot_z_in_the_agents_loss():
     no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}
     agent = build("fbperl-reg", in_sample_target=False, b_reg_bootstrap="target_f", b_reg_reward="whitened",
                   b_reg_detach_reward=True, **no_dropout)
-    batch = make_batch()
-    z = agent.sample_z(batch.next_obs)
-    noise = agent._target_noise(batch.next_obs)
-    discount = agent._discount(batch)
-    args = (batch.obs, batch.action, batch.next_obs, batch.next_obs, z, discount, noise)
+    _, metrics, backward, f_dot_z, z, discount, target_q = q_loss_terms(agent)
     with torch.no_grad():
-        _, metrics, _, backward, f_dot_z, _ = agent._fb_terms(*args)
-        action = (agent.model.actor(batch.next_obs, z) + (0.2 * noise).clamp(-0.3, 0.3)).clamp(-1, 1)
-        target_q = (agent.target_forward(batch.next_obs, action, z) * z).sum(-1).min(0).values
         by_hand = (f_dot_z - (backward * z).sum(-1) - discount * target_q).pow(2).mean()
         inverse = (f_dot_z - losses.implicit_reward(backward, z) - discount * target_q).pow(2).mean()
     torch.testing.assert_close(metrics["b_reg_loss"], by_hand)
     assert not torch.allclose(by_hand, inverse)  # a random B is not orthonormal: the two rewards differ
-    assert agent.update(batch)["b_reg_loss"].isfinite()
+    assert agent.update(make_batch())["b_reg_loss"].isfinite()
 
 
 def test_b_regulariser_reward_is_validated():
