@@ -264,3 +264,25 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     awr = configs["fbperl-reg", "mlp_awr_whiten_bdetach_breg001"]["agent"]
     assert (awr["actor_objective"], awr["in_sample_target"], awr["b_reg_reward"]) == ("awr", True, "whitened")
     assert configs["fb", "td3bc"]["agent"]["actor_objective"] == "td3_bc"
+
+
+def test_narrow_small_sweep_trains_on_subsets_and_differs_from_fb_by_the_regulariser_alone(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "narrow_small.yaml")
+    assert sweep.sizes == [10000, 30000] and [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 1.0}]
+    specs = expand(sweep, tmp_path, data_root=tmp_path)
+    assert len(specs) == 36 and {s.variant for s in specs if s.agent == "fb"} == {"base"}
+    assert {o for s in specs for o in s.config_overrides() if o.startswith("dataset_subset=")} == \
+        {"dataset_subset=10000", "dataset_subset=30000"}
+    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
+                                                                        domain=s.domain))
+               for s in specs if s.seed == 0 and s.size == 10000}
+    fb = configs["fb", "base"]
+    regulariser = {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "b_reg_detach_reward"}
+    for (agent, variant), config in configs.items():
+        differing = {key for section in ("agent", "arch", "train") for key in fb[section]
+                     if fb[section][key] != config[section][key]} - {"label"}
+        assert differing <= regulariser, (variant, differing - regulariser)
+    whitened = configs["fbperl-reg", "whiten_breg001"]["agent"]
+    assert (whitened["b_reg_reward"], whitened["b_reg_detach_reward"], whitened["b_reg_coef"]) == ("whitened", False, 0.01)
+    thesis_like = configs["fbperl-reg", "insample_whiten_bdetach_breg001"]["agent"]
+    assert (thesis_like["in_sample_target"], thesis_like["b_reg_bootstrap"]) == (True, "o")
