@@ -25,7 +25,7 @@ def save_figure(fig, stem: Path, formats: tuple[str, ...] = FIGURE_FORMATS, dpi:
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = []
     for fmt in formats:
-        path = stem.with_suffix(f".{fmt}")
+        path = stem.with_name(f"{stem.name}.{fmt}")  # not with_suffix: a stem may hold a dot ("noise1.0")
         fig.savefig(path, dpi=dpi, bbox_inches="tight" if tight else None)
         paths.append(path)
     plt.close(fig)

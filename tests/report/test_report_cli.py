@@ -140,6 +140,20 @@ def test_stability_figure_from_the_runs_fz_abs_max(tmp_path, make_run, capsys):
     assert "![Stability: max |F·z| over the training batch" in report and "figures/stability_walker_rnd_10M.png" in report
 
 
+def test_settings_whose_dataset_name_holds_a_dot_get_their_own_figures(tmp_path, make_run, capsys):
+    """Two subset sizes of one dataset named with a dot ("noise1.0"): each setting's figures keep the whole stem,
+    so the second size does not overwrite the first's."""
+    for size in (10_000, 30_000):
+        for seed in range(2):
+            make_run(f"fb/{size}/s{seed}", agent="fb", seed=seed, dataset="maze-noise1.0-100k", transitions=size)
+    out = tmp_path / "report"
+    assert run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "20")[0] == 0
+    figures = {p.name for p in (out / "figures").iterdir()}
+    for size in ("10k", "30k"):
+        assert {f"curves_walker_maze-noise1.0-100k_{size}.png", f"curves_walker_maze-noise1.0-100k_{size}.pdf"} <= figures
+        assert f"figures/curves_walker_maze-noise1.0-100k_{size}.png" in (out / "REPORT.md").read_text()
+
+
 @pytest.mark.parametrize("columns", [3, 10, 17])
 def test_every_agent_column_of_a_report_gets_its_own_colour(columns):
     """Up to 20 columns (a report over many ablations) no two share a colour, and a column keeps its colour."""
