@@ -15,10 +15,10 @@
 # 0.01 (`whiten_breg001`) -- the three forms that were FB's level on the 100k data; and the regulariser
 # bootstrapped with O's in-sample value, under FB's target (`whiten_o_bdetach_breg001`) and under the thesis's
 # in-sample FB target (`insample_whiten_bdetach_breg001`).
-# 5 seeds, 2 sizes: 60 runs. What has run (seeds 0-4 at 30k for fb and the first and third forms, seed 0 at 10k),
-# with results: docs/results/narrow_data_recipe.md.
+# 8 seeds, 2 sizes: 96 runs. What has run (at 30k: seeds 0-6 of fb and whiten_breg001, 0-4 of whiten_bdetach_breg001;
+# at 10k: seed 0), with results: docs/results/narrow_data_recipe.md.
 name: narrow_small
-description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 5 seeds
+description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds
 agents: [fb, fbperl-reg]
 domains: [point_mass_maze]
 datasets:
@@ -26,7 +26,7 @@ datasets:
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
 sizes: [10000, 30000]
-seeds: [0, 1, 2, 3, 4]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7]
 overrides:
   net: demo
   batch_size: 256
