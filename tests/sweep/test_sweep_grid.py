@@ -209,17 +209,26 @@ def test_every_shipped_sweep_file_expands_and_every_run_resolves(path, tmp_path)
         resolve_config(spec.agent, overrides=spec.config_overrides(), domain=spec.domain)
 
 
+def resolved_configs(specs, keep) -> dict:
+    """(agent, variant) -> the resolved config as a dict, for the specs ``keep`` accepts."""
+    return {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
+                                                                    domain=s.domain))
+            for s in specs if keep(s)}
+
+
+def differing_keys(config, other) -> set[str]:
+    """The agent, arch and train keys whose values differ between two resolved configs."""
+    return {key for section in ("agent", "arch", "train") for key in config[section]
+            if config[section][key] != other[section][key]}
+
+
 def test_narrow_walker_sweep_differs_from_fb_by_the_whitened_regulariser_alone(tmp_path):
     sweep = load_sweep(REPO / "sweeps" / "narrow_walker.yaml")
     specs = expand(sweep, tmp_path)
     assert len(specs) == 9 and {s.domain for s in specs} == {"walker"}
-    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
-                                                                        domain=s.domain))
-               for s in specs if s.seed == 0}
+    configs = resolved_configs(specs, lambda s: s.seed == 0)
     fb, reg = configs["fb", "base"], configs["fbperl-reg", "mlp_qloss_whiten_breg001"]
-    differing = {key for section in ("agent", "arch", "train") for key in fb[section]
-                 if fb[section][key] != reg[section][key]}
-    assert differing == {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "label"}
+    assert differing_keys(fb, reg) == {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "label"}
     assert configs["fbperl-reg", "mlp_qloss_whiten_bdetach_breg001"]["agent"]["b_reg_detach_reward"] is True
 
 
@@ -246,9 +255,7 @@ def test_narrow_actions_sweep_trains_on_held_waypoint_data_with_the_recipe(tmp_p
     ridged = resolved["fbtarget_ridge_breg001"]
     assert (ridged.in_sample_target, ridged.b_reg_ridge, ridged.b_reg_coef) == (False, 0.1, 0.01)
     # the mlp_ variants are fb's networks and optimiser: they differ from fb's run by the regulariser and O alone
-    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
-                                                                        domain=s.domain))
-               for s in specs if s.seed == 0 and s.dataset == "waypoint_hold20_noise1"}
+    configs = resolved_configs(specs, lambda s: s.seed == 0 and s.dataset == "waypoint_hold20_noise1")
     fb, mlp_base = configs["fb", "base"], configs["fbperl-reg", "mlp_base"]
     differing = {(section, key) for section in ("agent", "arch", "train") for key in fb[section]
                  if fb[section][key] != mlp_base[section][key]}
@@ -273,14 +280,11 @@ def test_narrow_small_sweep_trains_on_subsets_and_differs_from_fb_by_the_regular
     assert len(specs) == 96 and {s.variant for s in specs if s.agent == "fb"} == {"base"}
     assert {o for s in specs for o in s.config_overrides() if o.startswith("dataset_subset=")} == \
         {"dataset_subset=10000", "dataset_subset=30000"}
-    configs = {(s.agent, s.variant): dataclasses.asdict(resolve_config(s.agent, overrides=s.config_overrides(),
-                                                                        domain=s.domain))
-               for s in specs if s.seed == 0 and s.size == 10000}
+    configs = resolved_configs(specs, lambda s: s.seed == 0 and s.size == 10000)
     fb = configs["fb", "base"]
     regulariser = {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "b_reg_detach_reward"}
     for (agent, variant), config in configs.items():
-        differing = {key for section in ("agent", "arch", "train") for key in fb[section]
-                     if fb[section][key] != config[section][key]} - {"label"}
+        differing = differing_keys(fb, config) - {"label"}
         assert differing <= regulariser, (variant, differing - regulariser)
     whitened = configs["fbperl-reg", "whiten_breg001"]["agent"]
     assert (whitened["b_reg_reward"], whitened["b_reg_detach_reward"], whitened["b_reg_coef"]) == ("whitened", False, 0.01)
