@@ -154,6 +154,37 @@ def test_settings_whose_dataset_name_holds_a_dot_get_their_own_figures(tmp_path,
         assert f"figures/curves_walker_maze-noise1.0-100k_{size}.png" in (out / "REPORT.md").read_text()
 
 
+def test_baseline_adds_probability_of_improvement_tables(tmp_path, make_run, capsys):
+    """--baseline fb: per setting, every other agent's P(X > fb) per task and over tasks, final and best.
+    fbperl-reg scores 1000 more than fb on every task and seed, so it is at 1.00 [1.00, 1.00] (bold); a setting
+    without the baseline gets no table; a name no column has, and one that names two columns, are errors."""
+    better = lambda task, step, seed, episode: 1000.0 + step / 1000 + seed  # noqa: E731
+    for seed in range(3):
+        make_run(f"fb/s{seed}", agent="fb", seed=seed)
+        make_run(f"reg/s{seed}", agent="fbperl-reg", seed=seed, score=better)
+        make_run(f"other/s{seed}", agent="fbperl-reg", seed=seed, dataset="walker_diayn")
+    out = tmp_path / "report"
+    code, _, _ = run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "50", "--baseline", "fb")
+    assert code == 0
+    assert sorted(p.name for p in (out / "tables").glob("improvement_*")) == [
+        f"improvement_walker_rnd_10M.{suffix}" for suffix in ("csv", "md", "tex")]
+    table = (out / "tables" / "improvement_walker_rnd_10M.md").read_text()
+    assert "probability of improvement over fb" in table
+    row = next(line for line in table.splitlines() if line.startswith("| fbperl-reg |"))
+    assert row.count("**1.00 [1.00, 1.00]**") == 5 and "| final | 3 vs 3 |" in row  # 4 tasks and 'all tasks'
+    records = list(csv.DictReader(open(out / "tables" / "improvement_walker_rnd_10M.csv")))
+    assert len(records) == 2 * 5 and {r["probability"] for r in records} == {"1.0"}
+    assert {r["baseline"] for r in records} == {"fb"} and {r["variant"] for r in records} == {"final", "best"}
+    assert "Probability of improvement over the baseline" in (out / "REPORT.md").read_text()
+
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "r2", "--baseline", "dqn")
+    assert code == 2 and "--baseline 'dqn' names no agent column of these runs; they have: fb, fbperl-reg" in one_line_error(err)
+    make_run("fb-small/s0", agent="fb", net="small")
+    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "r3", "--baseline", "fb")
+    assert code == 2 and "'fb' is ambiguous: it names fb, fb [small]" in one_line_error(err)
+    assert not (tmp_path / "r2").exists() and not (tmp_path / "r3").exists()
+
+
 @pytest.mark.parametrize("columns", [3, 10, 17])
 def test_every_agent_column_of_a_report_gets_its_own_colour(columns):
     """Up to 20 columns (a report over many ablations) no two share a colour, and a column keeps its colour."""

@@ -10,8 +10,8 @@ from rliable import library as rly_library
 from rliable import metrics as rly_metrics
 
 from fbperl.report.stats import (
-    mean_curve_band, performance_profiles, sample_std, score_distribution, seeded_global_rng, summarise_matrix,
-    trimmed_mean_25,
+    improvement_probabilities, mean_curve_band, performance_profiles, probability_greater, sample_std,
+    score_distribution, seeded_global_rng, summarise_matrix, trimmed_mean_25,
 )
 
 
@@ -112,3 +112,45 @@ def test_performance_profile_is_fraction_above_tau():
     profiles, cis = performance_profiles(scores, taus, reps=50)
     np.testing.assert_allclose(profiles["a"], [1.0, 0.75, 0.25, 0.0])
     assert cis["a"].shape == (2, 4)
+
+
+def test_probability_of_improvement_by_hand():
+    """Task 0: x = (1, 2, 3) against y = (0, 2, 2): 1 beats one y, 2 beats one and ties two, 3 beats all three:
+    (1 + 2 + 3) / 9. Task 1: x = (0, 5, 5) against y = (5, 5, 1): 0 beats none, each 5 ties two and beats one:
+    (0 + 2 + 2) / 9. Over tasks: their mean, 5/9."""
+    x = np.array([[1.0, 0.0], [2.0, 5.0], [3.0, 5.0]])
+    y = np.array([[0.0, 5.0], [2.0, 5.0], [2.0, 1.0]])
+    np.testing.assert_allclose(probability_greater(x, y), [6 / 9, 4 / 9])
+    per_task, overall = improvement_probabilities(x, y, reps=200)
+    assert [t.probability for t in per_task] == pytest.approx([6 / 9, 4 / 9])
+    assert overall.probability == pytest.approx(5 / 9)
+    assert all(t.ci.contains(t.probability) for t in [*per_task, overall])
+
+
+@pytest.mark.parametrize("runs_x, runs_y", [(3, 3), (5, 7), (8, 2)])
+def test_fast_probability_of_improvement_equals_rliable(runs_x, runs_y):
+    """Our per-task form equals rliable's probability_of_improvement (scipy's Mann-Whitney U over n_x n_y) on
+    one task, and its mean equals rliable's over all tasks, with ties and unequal seed counts."""
+    rng = np.random.default_rng(runs_x * 10 + runs_y)
+    x = np.round(rng.gamma(2.0, 100.0, size=(runs_x, 4)), -2)  # rounding to hundreds makes ties
+    y = np.round(rng.gamma(2.0, 100.0, size=(runs_y, 4)), -2)
+    fast = probability_greater(x, y)
+    for m in range(4):
+        assert fast[m] == pytest.approx(rly_metrics.probability_of_improvement(x[:, [m]], y[:, [m]]), abs=1e-12)
+    assert fast.mean() == pytest.approx(rly_metrics.probability_of_improvement(x, y), abs=1e-12)
+
+
+def test_probability_of_improvement_limits_and_symmetry():
+    """An agent against itself is at 0.5; one that beats every run on every task is at 1 with a degenerate
+    interval; P(X > Y) + P(Y > X) = 1; and shapes that do not pair up are refused."""
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1000, size=(6, 3))
+    _, same = improvement_probabilities(x, x, reps=100)
+    assert same.probability == pytest.approx(0.5)
+    per_task, above = improvement_probabilities(x + 1000.0, x, reps=100)
+    assert above.probability == 1.0 and (above.ci.low, above.ci.high) == (1.0, 1.0)
+    assert all(t.probability == 1.0 for t in per_task)
+    y = rng.uniform(0, 1000, size=(4, 3))
+    np.testing.assert_allclose(probability_greater(x, y) + probability_greater(y, x), 1.0)
+    with pytest.raises(ValueError, match="same tasks"):
+        improvement_probabilities(x, y[:, :2])

@@ -25,6 +25,10 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     parser.add_argument("--include-partial", action="store_true",
                         help="use unfinished or shorter runs in the statistics (they are marked †) instead of leaving them out")
+    parser.add_argument("--baseline", metavar="AGENT",
+                        help="also tabulate every agent's probability of improvement over this agent column, "
+                        "P(X > Y) per task with 95%% CIs (rliable): its label as the tables print it "
+                        "('fb:base [demo]'), or just its agent ('fb:base', 'fb') when that names one column")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
     parser.set_defaults(func=run)
 
@@ -35,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     result = build_report(
         args.paths, args.out,
         bootstrap_reps=args.bootstrap_reps, thesis_tables=args.thesis_tables, include_partial=args.include_partial,
-        overwrite=args.overwrite, seed=args.seed, progress=sys.stderr.isatty(),
+        baseline=args.baseline, overwrite=args.overwrite, seed=args.seed, progress=sys.stderr.isatty(),
     )
     excluded = sum(1 for issue in result.issues if issue.excluded)
     print(f"report: {result.out_dir / 'REPORT.md'} ({len(result.runs)} runs, {len(result.results)} groups, "

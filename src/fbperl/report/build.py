@@ -1,6 +1,7 @@
 """`build_report`: runs in, a report folder out (tables, figures, CSVs, REPORT.md, index.html).
 
-Data flows one way: run dirs → Run → RunGroup → GroupResult (rliable statistics) → tables and figures → page.
+Data flows one way: run dirs → Run → RunGroup → GroupResult (rliable statistics; ImprovementResult against a
+``baseline``) → tables and figures → page.
 The folder is written to a staging directory beside ``out_dir`` and renamed into place at the end, so a
 failed report leaves nothing half-written.
 """
@@ -23,8 +24,10 @@ from fbperl.report.groups import VARIANTS, RunIssue, group_runs
 from fbperl.report.reference import ThesisLookup
 from fbperl.report.render import Table, write_table
 from fbperl.report.stats import DEFAULT_REPS
-from fbperl.report.summary import GroupResult, summarise_groups, summary_records
-from fbperl.report.tables import dataset_average_table, goal_success_table, per_dataset_table, statistics_table
+from fbperl.report.summary import GroupResult, ImprovementResult, improvements_over, summarise_groups, summary_records
+from fbperl.report.tables import (
+    dataset_average_table, goal_success_table, improvement_table, per_dataset_table, statistics_table,
+)
 
 log = logging.getLogger("fbperl.report")
 
@@ -40,6 +43,7 @@ class ReportResult:
     runs: list[Run]
     issues: list[RunIssue]
     results: list[GroupResult] = field(default_factory=list)
+    improvements: list[ImprovementResult] = field(default_factory=list)
 
 
 def build_report(
@@ -49,6 +53,7 @@ def build_report(
     bootstrap_reps: int = DEFAULT_REPS,
     thesis_tables: list[str] | None = None,
     include_partial: bool = False,
+    baseline: str | None = None,
     overwrite: bool = False,
     seed: int = 0,
     progress: bool = False,
@@ -56,7 +61,8 @@ def build_report(
     """Load every run in or below ``run_paths`` and write the report folder ``out_dir``.
 
     ``thesis_tables`` restricts (and orders) the thesis tables to compare with (e.g. ["6.3"]; ["none"]
-    for no comparison). Partial runs are listed and left out unless ``include_partial``.
+    for no comparison). Partial runs are listed and left out unless ``include_partial``. With ``baseline``
+    (an agent column, e.g. "fb:base [demo]" or "fb"), every other agent's probability of improvement over it.
     """
     out_dir = Path(out_dir)
     if bootstrap_reps < 1:
@@ -71,22 +77,25 @@ def build_report(
         raise ReportInputError(f"none of the {len(runs)} runs found can be reported: {issues[0].where}: {issues[0].reason}")
     log.info("%d runs in %d groups; bootstrapping with %d reps", len(runs), len(groups), bootstrap_reps)
     results = summarise_groups(groups, reps=bootstrap_reps, seed=seed, progress=progress)
+    improvements = [] if baseline is None else improvements_over(results, baseline, reps=bootstrap_reps, seed=seed)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=_parent(out_dir)))
     try:
-        _write_everything(staging, runs, issues, results, lookup, bootstrap_reps, seed, include_partial, progress)
+        _write_everything(staging, runs, issues, results, improvements, lookup, bootstrap_reps, seed, include_partial,
+                          progress)
         _move_into_place(staging, out_dir)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     files = sorted(p for p in out_dir.rglob("*") if p.is_file())
     log.info("wrote %d files to %s (open %s)", len(files), out_dir, out_dir / REPORT_MARKER)
-    return ReportResult(out_dir, files, runs, issues, results)
+    return ReportResult(out_dir, files, runs, issues, results, improvements)
 
 
-def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, include_partial, progress) -> None:
+def _write_everything(folder: Path, runs, issues, results, improvements, lookup, reps, seed, include_partial,
+                      progress) -> None:
     from fbperl.report import contents, plots  # matplotlib is imported only when figures are drawn
 
-    tables = build_tables(results, lookup)
+    tables = build_tables(results, lookup, improvements)
     for table in tables:
         write_table(table, folder / "tables")
     write_csv(folder / "summary.csv", summary_records(results, lookup))
@@ -107,10 +116,12 @@ def _write_everything(folder: Path, runs, issues, results, lookup, reps, seed, i
     contents.write(blocks, folder)
 
 
-def build_tables(results: list[GroupResult], lookup: ThesisLookup) -> list[Table]:
+def build_tables(results: list[GroupResult], lookup: ThesisLookup,
+                 improvements: list[ImprovementResult] = ()) -> list[Table]:
     """Table 6.3 layout per (dataset, size) and variant (best first, as the thesis), Tables 6.4/6.5
-    layout per size when it has several datasets, one statistics table per setting, and the goal-success
-    table where runs evaluated maze goals."""
+    layout per size when it has several datasets, one statistics table per setting, the goal-success
+    table where runs evaluated maze goals, and one probability-of-improvement table per setting that has
+    the baseline."""
     tables = []
     dataset_sizes = sorted({(r.key.dataset, r.key.transitions) for r in results}, key=lambda d: (-d[1], d[0]))
     for dataset, transitions in dataset_sizes:
@@ -123,7 +134,10 @@ def build_tables(results: list[GroupResult], lookup: ThesisLookup) -> list[Table
     for setting in sorted({r.key.setting for r in results}):
         tables.append(statistics_table(results, setting))
     goals = goal_success_table(results)
-    return tables + ([goals] if goals else [])
+    tables += [goals] if goals else []
+    for setting in sorted({i.result.key.setting for i in improvements}):
+        tables.append(improvement_table(improvements, setting))
+    return tables
 
 
 def write_csv(path: Path, records: list[dict]) -> None:

@@ -56,6 +56,8 @@ FILE_NOTES = [
     "`tables/table_6.4_average_*`: Tables 6.4/6.5 layout, averaged over the datasets of one size.",
     "`tables/stats_*`: every statistic per domain, dataset and size.",
     "`tables/goal_success`: maze goal success per kind of goal (from the task's start, from random starts), final, in %.",
+    "`tables/improvement_*` (with `--baseline`): P(agent > baseline) per task and over tasks, final and best, with "
+    "95% CIs, per domain, dataset and size.",
     "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value; "
     "level `goals` rows hold the goal success in %.",
     "`runs.csv`: every run found, whether it was used, and why not.",
@@ -135,6 +137,7 @@ def table_blocks(tables: list[Table]) -> list[Block]:
         ("Tables in the layout of thesis Tables 6.4 / 6.5 (averaged over datasets)", "table_6.4_"),
         ("Statistics per setting (mean, IQM, 95% CIs)", "stats_"),
         ("Goal success (maze goals)", "goal_success"),
+        ("Probability of improvement over the baseline (--baseline)", "improvement_"),
     ]
     blocks: list[Block] = [Heading("Tables")]
     for heading, prefix in sections:

@@ -12,7 +12,9 @@ Inside the bootstrap (thousands of resamples) IQMs and score distributions are e
 NumPy forms of rliable's own formulas (``trimmed_mean_25``, ``score_distribution``): scipy's
 trim_mean costs ~0.5 ms a call in argument handling, which made a 2000-rep report take minutes. The
 tests pin both to rliable's ``aggregate_iqm`` and ``score_distributions``; point estimates use
-rliable's functions directly.
+rliable's functions directly. The probability of improvement is the same: ``probability_greater`` is
+rliable's ``probability_of_improvement`` (the Mann-Whitney U statistic over n_x n_y) without scipy's
+per-call cost, per task.
 """
 
 from __future__ import annotations
@@ -52,6 +54,14 @@ class ScoreStats:
     iqm_ci: Interval
 
 
+@dataclass(frozen=True)
+class Improvement:
+    """P(X > Y) of one task (or its mean over tasks): an X run scores above a Y run, ties counting one half."""
+
+    probability: float
+    ci: Interval
+
+
 @contextlib.contextmanager
 def seeded_global_rng(seed: int) -> Iterator[None]:
     """Seed NumPy's global generator for the block, then restore the caller's state.
@@ -85,6 +95,14 @@ def trimmed_mean_25(values: np.ndarray, axis: int | None = None) -> np.ndarray |
 def score_distribution(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
     """rliable's score distribution: F(τ) = mean over all runs × tasks cells of 1[x > τ]."""
     return (np.asarray(scores, dtype=float).reshape(-1, 1) > np.asarray(taus)[None, :]).mean(axis=0)
+
+
+def probability_greater(scores_x: np.ndarray, scores_y: np.ndarray) -> np.ndarray:
+    """Per task m: P(X_m > Y_m) = (1/(n_x n_y)) Σ_i Σ_j (1[x_im > y_jm] + ½ 1[x_im = y_jm]), rliable's
+    probability of improvement (Agarwal et al. 2021) before it averages over tasks."""
+    x = np.asarray(scores_x, dtype=float)[:, None, :]
+    y = np.asarray(scores_y, dtype=float)[None, :, :]
+    return (x > y).mean(axis=(0, 1)) + 0.5 * (x == y).mean(axis=(0, 1))
 
 
 def iqm(scores: np.ndarray) -> float:
@@ -144,6 +162,38 @@ def summarise_matrix(
         iqm_ci=Interval(float(interval[0, -1]), float(interval[1, -1])),
     )
     return tasks, domain
+
+
+def improvement_probabilities(
+    scores_x: np.ndarray, scores_y: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0
+) -> tuple[list[Improvement], Improvement]:
+    """P(X > Y) per task and averaged over tasks (rliable's aggregate) for two (runs × tasks) matrices of the
+    same tasks, with 95% CIs from one stratified bootstrap that resamples each agent's runs within each task.
+
+    Unlike a difference of means, it counts how often one agent's run beats the other's, so one outlying seed
+    moves it by at most 1/n: the statistic to read beside overlapping mean CIs of bimodal returns.
+    """
+    scores_x, scores_y = np.asarray(scores_x, dtype=float), np.asarray(scores_y, dtype=float)
+    if scores_x.ndim != 2 or scores_y.ndim != 2 or scores_x.shape[1] != scores_y.shape[1] or 0 in scores_x.shape + scores_y.shape:
+        raise ValueError(f"expected two non-empty (runs x tasks) matrices of the same tasks, got shapes "
+                         f"{scores_x.shape} and {scores_y.shape}")
+    n_tasks = scores_x.shape[1]
+
+    def estimators(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        per_task = probability_greater(x, y)
+        return np.concatenate([per_task, [per_task.mean()]])
+
+    with seeded_global_rng(seed):
+        _, interval = rly_library.get_interval_estimates(
+            {"pair": [scores_x, scores_y]}, estimators, reps=reps, confidence_interval_size=CONFIDENCE)
+    interval = np.asarray(interval["pair"]).reshape(2, -1)
+    point = np.concatenate([  # through rliable's own function, one task at a time, then over all tasks
+        [rly_metrics.probability_of_improvement(scores_x[:, [m]], scores_y[:, [m]]) for m in range(n_tasks)],
+        [rly_metrics.probability_of_improvement(scores_x, scores_y)],
+    ])
+    found = [Improvement(float(point[k]), Interval(float(interval[0, k]), float(interval[1, k])))
+             for k in range(n_tasks + 1)]
+    return found[:-1], found[-1]
 
 
 def mean_curve_band(matrix: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

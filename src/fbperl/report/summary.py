@@ -3,18 +3,23 @@
 For a group with score matrix X (runs × tasks): per task m, mean_n X[n, m], std, IQM and 95% CIs;
 for the domain, rliable's aggregate mean and IQM over all of X (see ``stats.summarise_matrix``). Goal
 success (maze): the same aggregates over the (runs × goals) matrix of final success rates, in percent.
+Against a baseline (``--baseline``): every other group's probability of improvement over the baseline's
+group of the same setting, P(X > Y) per task and over tasks (see ``stats.improvement_probabilities``).
 """
 
 from __future__ import annotations
 
+import itertools
 import sys
 from dataclasses import dataclass, field
 
 from tqdm import tqdm
 
+from fbperl.report.collect import ReportInputError
 from fbperl.report.groups import GOAL_KINDS, VARIANTS, RunGroup
 from fbperl.report.reference import AVERAGE_TASK, PER_DATASET_TABLES, ThesisLookup, thesis_size_class
-from fbperl.report.stats import DEFAULT_REPS, ScoreStats, summarise_matrix
+from fbperl.report.sorting import arm_sort_key
+from fbperl.report.stats import DEFAULT_REPS, Improvement, ScoreStats, improvement_probabilities, summarise_matrix
 
 
 @dataclass
@@ -56,6 +61,59 @@ def summarise_groups(
                                                          seed=seed + 2 * len(groups) + 2 * index + offset)
         results.append(GroupResult(group, task_stats, domain_stats, goal_stats))
     return results
+
+
+@dataclass
+class ImprovementResult:
+    """P(group > baseline) on the tasks both evaluated: ``task_probs[variant][task]``, ``domain[variant]``."""
+
+    result: GroupResult
+    baseline: GroupResult
+    tasks: list[str]
+    task_probs: dict[str, dict[str, Improvement]]
+    domain: dict[str, Improvement]
+
+
+def improvements_over(
+    results: list[GroupResult], baseline: str, reps: int = DEFAULT_REPS, seed: int = 0
+) -> list[ImprovementResult]:
+    """Each group's probability of improvement over the baseline's group of its setting (both variants).
+
+    ``baseline`` names an agent column as the tables do (``fb:base [demo]``), or its agent (``fb:base``),
+    or the agent without its sweep variant (``fb``); settings without it are left out. An error when no
+    setting has it, or when it names several columns of one setting.
+    """
+    if not any(baseline in _arm_names(r) for r in results):
+        known = ", ".join(sorted({arm_label(*r.arm) for r in results}))
+        raise ReportInputError(f"--baseline {baseline!r} names no agent column of these runs; they have: {known}")
+    found = []
+    draws = itertools.count(seed)  # one bootstrap seed per comparison and variant
+    for setting in sorted({r.key.setting for r in results}):
+        chosen = [r for r in results if r.key.setting == setting]
+        matches = sorted((r for r in chosen if baseline in _arm_names(r)), key=lambda r: arm_sort_key(r.arm))
+        if len(matches) > 1:
+            raise ReportInputError(f"--baseline {baseline!r} is ambiguous: it names "
+                                   f"{', '.join(arm_label(*r.arm) for r in matches)}; give one of these")
+        if not matches:
+            continue
+        base = matches[0]
+        for result in (r for r in chosen if r is not base):
+            tasks = [t for t in result.group.tasks if t in base.group.tasks]
+            if not tasks:
+                continue
+            task_probs, domain = {}, {}
+            for variant in VARIANTS:
+                x = result.group.score_matrix(variant)[:, [result.group.tasks.index(t) for t in tasks]]
+                y = base.group.score_matrix(variant)[:, [base.group.tasks.index(t) for t in tasks]]
+                per_task, domain[variant] = improvement_probabilities(x, y, reps=reps, seed=next(draws))
+                task_probs[variant] = dict(zip(tasks, per_task))
+            found.append(ImprovementResult(result, base, tasks, task_probs, domain))
+    return found
+
+
+def _arm_names(result: GroupResult) -> set[str]:
+    agent, net = result.arm
+    return {arm_label(agent, net), agent, agent.split(":")[0]}
 
 
 def arm_label(agent: str, net: str) -> str:

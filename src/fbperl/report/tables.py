@@ -1,6 +1,7 @@
 """Table layouts: the thesis's Table 6.3 (one dataset), Tables 6.4/6.5 (averaged over datasets), and the
-per-setting statistics table (mean, std, IQM and 95% stratified-bootstrap CIs), and the goal-success table
-(maze goals: final success rate in percent, mean over runs × goals with its 95% CI).
+per-setting statistics table (mean, std, IQM and 95% stratified-bootstrap CIs), the goal-success table
+(maze goals: final success rate in percent, mean over runs × goals with its 95% CI), and, against a baseline,
+the per-setting probability-of-improvement table.
 
 Domain rows are means over tasks, ā = (1/M) Σ_m mean_m; the all-domains row is the mean of the
 domain rows. Δ = ours − thesis, by mean, or by IQM where the thesis printed an IQM.
@@ -13,14 +14,14 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 from fbperl.report.collect import transitions_label
-from fbperl.report.groups import GOAL_KINDS, VARIANT_LABELS, VARIANT_SHORT
+from fbperl.report.groups import GOAL_KINDS, VARIANT_LABELS, VARIANT_SHORT, VARIANTS
 from fbperl.report.reference import (
     ALL, AVERAGE_TASK, DATASET_AVERAGE_TABLES, PER_DATASET_TABLES, ThesisEntry, ThesisLookup, thesis_size_class,
     thesis_table_info,
 )
 from fbperl.report.render import Table, fmt, fmt_diff, fmt_interval, fmt_mean_std
 from fbperl.report.sorting import arm_sort_key, ordered_arms, ordered_datasets, ordered_domains, ordered_tasks
-from fbperl.report.summary import GroupResult, arm_label
+from fbperl.report.summary import GroupResult, ImprovementResult, arm_label
 
 THESIS_DATASETS = frozenset({"rnd", "diayn", "random"})  # what Tables 6.4/6.5 average over
 PARTIAL_MARK = "†"
@@ -245,6 +246,50 @@ def statistics_table(results: list[GroupResult], setting: tuple[str, str, int]) 
         "n = seeds. CIs: 95% stratified bootstrap over seeds (rliable). 'all tasks' = rliable's aggregates over "
         "the runs × tasks matrix; its std is over seeds of the per-seed mean over tasks. rliable's IQM trims "
         "⌊n/4⌋ values at each end, so with fewer than 4 seeds a task's IQM equals its mean.",
+        f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
+    ]
+    return table
+
+
+def improvement_table(improvements: list[ImprovementResult], setting: tuple[str, str, int]) -> Table | None:
+    """P(agent > baseline) per task and over tasks, final and best, with 95% CIs, for one setting; None
+    when the setting has no baseline group."""
+    chosen = sorted((i for i in improvements if i.result.key.setting == setting),
+                    key=lambda i: arm_sort_key(i.result.arm))
+    if not chosen:
+        return None
+    domain, dataset, transitions = setting
+    baseline = chosen[0].baseline
+    base_label = arm_label(*baseline.arm)
+    tasks = list(dict.fromkeys(t for i in chosen for t in i.tasks))
+    size_label = transitions_label(transitions)
+    table = Table(name=f"improvement_{domain}_{dataset}_{size_label}",
+                  title=f"{domain} · {dataset} · {size_label}: probability of improvement over {base_label}",
+                  columns=["Agent", "Scores", "n", *tasks, "all tasks"], rows=[], label_columns=3)
+    for improvement in chosen:
+        table.rule_before.add(len(table.rows))
+        label = arm_label(*improvement.result.arm)
+        n_runs = f"{len(improvement.result.group.runs)} vs {len(baseline.group.runs)}"
+        for index, variant in enumerate(VARIANTS):
+            row = [label if index == 0 else "", VARIANT_SHORT[variant], n_runs]
+            cells = [*(improvement.task_probs[variant].get(t) for t in tasks), improvement.domain[variant]]
+            for column, (task, cell) in enumerate(zip([*tasks, "all tasks"], cells)):
+                row.append("—" if cell is None else f"{cell.probability:.2f} [{cell.ci.low:.2f}, {cell.ci.high:.2f}]")
+                if cell is not None and (cell.ci.low > 0.5 or cell.ci.high < 0.5):
+                    table.bold.add((len(table.rows), 3 + column))
+                table.records.append({
+                    "domain": domain, "dataset": dataset, "transitions": transitions, "agent": label,
+                    "baseline": base_label, "variant": variant, "task": task,
+                    "n_runs": len(improvement.result.group.runs), "n_runs_baseline": len(baseline.group.runs),
+                    "probability": None if cell is None else cell.probability,
+                    "ci_low": None if cell is None else cell.ci.low, "ci_high": None if cell is None else cell.ci.high})
+            table.rows.append(row)
+    table.notes = [
+        f"P(X > Y): the probability that a run of the row's agent scores above a run of {base_label} on a task, "
+        "ties counting one half (rliable's probability of improvement, the Mann-Whitney U statistic over n_x n_y); "
+        "'all tasks' is its mean over the tasks. 0.5 = neither is ahead.",
+        "95% CIs: stratified bootstrap (rliable) that resamples each agent's seeds within each task; bold = the "
+        "interval excludes 0.5. n = seeds of the agent vs of the baseline.",
         f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
     ]
     return table
