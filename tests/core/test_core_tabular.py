@@ -104,6 +104,12 @@ REG_VARIANTS = {
     # min 0.849; seed 0: max error 0.33, mean value 0.93.
     "fbtarget_bdetach_breg001": ({"in_sample_target": False, "b_reg_detach_reward": True, "b_reg_coef": 0.01},
                                  TOLERANCES["fb"]),
+    # The small-data study's lead (narrow_small's whiten_breg001): FB's target, the whitened implicit reward
+    # r_hat = B(s')^T z (no inverse, so no ridge) bootstrapped with FB's target F, gradient into B, at 0.01.
+    # Measured (AMD VM, docs/results/tabular_reg_variants.py qloss_whiten_breg001), seeds 0-2: max error 0.337,
+    # mean value 0.928, min 0.819; seed 0 (this test): max error 0.27, mean value 0.92, min 0.82. FB's tolerances.
+    "fbtarget_whiten_breg001": ({"in_sample_target": False, "b_reg_bootstrap": "target_f", "b_reg_reward": "whitened",
+                                 "b_reg_coef": 0.01, "b_reg_ridge": 0.0}, TOLERANCES["fb"]),
 }
 
 
