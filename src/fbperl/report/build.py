@@ -14,6 +14,7 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -117,7 +118,7 @@ def _write_everything(folder: Path, runs, issues, results, improvements, lookup,
 
 
 def build_tables(results: list[GroupResult], lookup: ThesisLookup,
-                 improvements: list[ImprovementResult] = ()) -> list[Table]:
+                 improvements: Sequence[ImprovementResult] = ()) -> list[Table]:
     """Table 6.3 layout per (dataset, size) and variant (best first, as the thesis), Tables 6.4/6.5
     layout per size when it has several datasets, one statistics table per setting, the goal-success
     table where runs evaluated maze goals, and one probability-of-improvement table per setting that has
