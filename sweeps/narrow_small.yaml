@@ -26,7 +26,7 @@ datasets:
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
 sizes: [10000, 30000]
-seeds: [0, 1, 2, 3, 4, 5, 6, 7]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 overrides:
   net: demo
   batch_size: 256
@@ -64,6 +64,10 @@ exclude:  # fb runs as it is only; fbperl-reg only with fb's networks
   - {agent: fb, variant: [whiten_bdetach_breg001, whiten_bdetach_breg01, whiten_breg001, whiten_o_bdetach_breg001,
                           insample_whiten_bdetach_breg001]}
   - {agent: fbperl-reg, variant: base}
+  # seeds 8-19 only for the 30k comparison of fb with the lead variant: the CIs of bimodal returns need them
+  - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19], size: 10000}
+  - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19],
+     variant: [whiten_bdetach_breg001, whiten_bdetach_breg01, whiten_o_bdetach_breg001, insample_whiten_bdetach_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1
