@@ -179,10 +179,34 @@ def test_baseline_adds_probability_of_improvement_tables(tmp_path, make_run, cap
 
     code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "r2", "--baseline", "dqn")
     assert code == 2 and "--baseline 'dqn' names no agent column of these runs; they have: fb, fbperl-reg" in one_line_error(err)
-    make_run("fb-small/s0", agent="fb", net="small")
-    code, _, err = run_cli(capsys, tmp_path / "runs", "--out", tmp_path / "r3", "--baseline", "fb")
-    assert code == 2 and "'fb' is ambiguous: it names fb, fb [small]" in one_line_error(err)
-    assert not (tmp_path / "r2").exists() and not (tmp_path / "r3").exists()
+    assert not (tmp_path / "r2").exists()
+
+
+def test_baseline_names_are_matched_label_first_then_agent_then_without_variant(tmp_path, make_run, capsys):
+    """'fb' is the default-net fb column's label, so it picks that column although 'fb [small]' has agent fb too;
+    'fb:base' (an agent) picks fb:base [small]; 'fbperl-reg' (the agent without its variant) matches two columns
+    in one setting and is refused before any bootstrap. An agent that evaluated fewer tasks is marked ‡ and gets
+    '—' where it has no score."""
+    from fbperl.report.collect import GroupKey, ReportInputError
+    from fbperl.report.summary import baseline_arms
+
+    keys = [GroupKey(agent, "walker", "rnd", 10_000_000, net) for agent, net in
+            [("fb", "thesis"), ("fb", "small"), ("fb:base", "small"), ("fbperl-reg:a", "thesis"), ("fbperl-reg:b", "thesis")]]
+    setting = ("walker", "rnd", 10_000_000)
+    assert baseline_arms(keys, "fb") == {setting: ("fb", "thesis")}
+    assert baseline_arms(keys, "fb [small]") == {setting: ("fb", "small")}
+    assert baseline_arms(keys, "fb:base") == {setting: ("fb:base", "small")}
+    with pytest.raises(ReportInputError, match="'fbperl-reg' is ambiguous: it names fbperl-reg:a, fbperl-reg:b"):
+        baseline_arms(keys, "fbperl-reg")
+
+    for seed in range(3):
+        make_run(f"fb/s{seed}", agent="fb", seed=seed)
+        make_run(f"small/s{seed}", agent="fb", net="small", seed=seed, tasks=("stand", "walk"))
+    out = tmp_path / "report"
+    assert run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "20", "--baseline", "fb")[0] == 0
+    table = (out / "tables" / "improvement_walker_rnd_10M.md").read_text()
+    row = next(line for line in table.splitlines() if line.startswith("| fb [small]‡ |"))
+    assert row.count("—") == 2 and "over the tasks it shares with the baseline" in table
 
 
 @pytest.mark.parametrize("columns", [3, 10, 17])

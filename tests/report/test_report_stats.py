@@ -127,6 +127,20 @@ def test_probability_of_improvement_by_hand():
     assert all(t.ci.contains(t.probability) for t in [*per_task, overall])
 
 
+def test_probability_of_improvement_interval_is_rliables():
+    """The over-tasks interval is the one rliable's own recipe gives with the same seed: get_interval_estimates
+    on the pair (x, y) with probability_of_improvement, each agent's runs resampled within each task."""
+    rng = np.random.default_rng(5)
+    x = np.round(rng.gamma(2.0, 100.0, size=(6, 3)), -2)
+    y = np.round(rng.gamma(2.0, 100.0, size=(4, 3)), -2)
+    _, overall = improvement_probabilities(x, y, reps=300, seed=7)
+    with seeded_global_rng(7):
+        point, interval = rly_library.get_interval_estimates(
+            {"pair": (x, y)}, lambda a, b: np.array([rly_metrics.probability_of_improvement(a, b)]), reps=300)
+    assert overall.probability == pytest.approx(float(np.squeeze(point["pair"])))
+    assert (overall.ci.low, overall.ci.high) == pytest.approx(tuple(np.asarray(interval["pair"]).ravel()))
+
+
 @pytest.mark.parametrize("runs_x, runs_y", [(3, 3), (5, 7), (8, 2)])
 def test_fast_probability_of_improvement_equals_rliable(runs_x, runs_y):
     """Our per-task form equals rliable's probability_of_improvement (scipy's Mann-Whitney U over n_x n_y) on

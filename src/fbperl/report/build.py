@@ -25,7 +25,9 @@ from fbperl.report.groups import VARIANTS, RunIssue, group_runs
 from fbperl.report.reference import ThesisLookup
 from fbperl.report.render import Table, write_table
 from fbperl.report.stats import DEFAULT_REPS
-from fbperl.report.summary import GroupResult, ImprovementResult, improvements_over, summarise_groups, summary_records
+from fbperl.report.summary import (
+    GroupResult, ImprovementResult, baseline_arms, improvements_over, summarise_groups, summary_records,
+)
 from fbperl.report.tables import (
     dataset_average_table, goal_success_table, improvement_table, per_dataset_table, statistics_table,
 )
@@ -76,9 +78,10 @@ def build_report(
         log.warning("%s: %s%s", issue.where, issue.reason, " (left out)" if issue.excluded else "")
     if not groups:
         raise ReportInputError(f"none of the {len(runs)} runs found can be reported: {issues[0].where}: {issues[0].reason}")
+    baselines = {} if baseline is None else baseline_arms([g.key for g in groups], baseline)  # a bad name fails here
     log.info("%d runs in %d groups; bootstrapping with %d reps", len(runs), len(groups), bootstrap_reps)
     results = summarise_groups(groups, reps=bootstrap_reps, seed=seed, progress=progress)
-    improvements = [] if baseline is None else improvements_over(results, baseline, reps=bootstrap_reps, seed=seed)
+    improvements = improvements_over(results, baselines, reps=bootstrap_reps, seed=seed)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=_parent(out_dir)))
     try:
         _write_everything(staging, runs, issues, results, improvements, lookup, bootstrap_reps, seed, include_partial,

@@ -40,8 +40,8 @@ def fmt_mean_std(mean: float, std: float) -> str:
     return fmt(mean) if math.isnan(std) else f"{fmt(mean)} ± {fmt(std)}"
 
 
-def fmt_interval(low: float, high: float) -> str:
-    return f"[{fmt(low)}, {fmt(high)}]"
+def fmt_interval(low: float, high: float, digits: int = 1) -> str:
+    return f"[{fmt(low, digits)}, {fmt(high, digits)}]"
 
 
 def fmt_diff(value: float | None) -> str:

@@ -10,16 +10,20 @@ group of the same setting, P(X > Y) per task and over tasks (see ``stats.improve
 from __future__ import annotations
 
 import itertools
+import logging
 import sys
+from collections import defaultdict
 from dataclasses import dataclass, field
 
 from tqdm import tqdm
 
-from fbperl.report.collect import ReportInputError
+from fbperl.report.collect import GroupKey, ReportInputError, transitions_label
 from fbperl.report.groups import GOAL_KINDS, VARIANTS, RunGroup
 from fbperl.report.reference import AVERAGE_TASK, PER_DATASET_TABLES, ThesisLookup, thesis_size_class
-from fbperl.report.sorting import arm_sort_key
+from fbperl.report.sorting import arm_sort_key, ordered_arms
 from fbperl.report.stats import DEFAULT_REPS, Improvement, ScoreStats, improvement_probabilities, summarise_matrix
+
+log = logging.getLogger("fbperl.report")
 
 
 @dataclass
@@ -74,30 +78,52 @@ class ImprovementResult:
     domain: dict[str, Improvement]
 
 
-def improvements_over(
-    results: list[GroupResult], baseline: str, reps: int = DEFAULT_REPS, seed: int = 0
-) -> list[ImprovementResult]:
-    """Each group's probability of improvement over the baseline's group of its setting (both variants).
+def baseline_arms(keys: list[GroupKey], baseline: str) -> dict[tuple[str, str, int], tuple[str, str]]:
+    """The agent column ``baseline`` names in each setting: setting -> (agent, net).
 
-    ``baseline`` names an agent column as the tables do (``fb:base [demo]``), or its agent (``fb:base``),
-    or the agent without its sweep variant (``fb``); settings without it are left out. An error when no
-    setting has it, or when it names several columns of one setting.
+    A name is matched in tiers, first tier that matches wins: the column's label as the tables print it
+    (``fb:base [demo]``, or ``fb`` for the default net), then its agent (``fb:base``), then the agent without
+    its sweep variant (``fb``). An error when no setting has it, or when it names two columns of one setting
+    in the same tier; settings without it are left out (logged).
     """
-    if not any(baseline in _arm_names(r) for r in results):
-        known = ", ".join(sorted({arm_label(*r.arm) for r in results}))
+    by_setting: dict[tuple[str, str, int], set[tuple[str, str]]] = defaultdict(set)
+    for key in keys:
+        by_setting[key.setting].add((key.agent, key.net))
+    chosen = {}
+    for setting, arms in sorted(by_setting.items()):
+        for tier in (lambda a: arm_label(*a), lambda a: a[0], lambda a: a[0].split(":")[0]):
+            matches = sorted((a for a in arms if tier(a) == baseline), key=arm_sort_key)
+            if len(matches) > 1:
+                raise ReportInputError(f"--baseline {baseline!r} is ambiguous: it names "
+                                       f"{', '.join(arm_label(*a) for a in matches)}; give one of these")
+            if matches:
+                chosen[setting] = matches[0]
+                break
+    if not chosen:
+        known = ", ".join(arm_label(*a) for a in ordered_arms(a for arms in by_setting.values() for a in arms))
         raise ReportInputError(f"--baseline {baseline!r} names no agent column of these runs; they have: {known}")
+    for setting in sorted(set(by_setting) - set(chosen)):
+        log.info("--baseline %r: no such column on %s / %s / %s; no probability-of-improvement table there",
+                 baseline, setting[0], setting[1], transitions_label(setting[2]))
+    if len({arm_label(*a) for a in chosen.values()}) > 1:
+        log.warning("--baseline %r names different columns in different settings: %s", baseline,
+                    "; ".join(f"{arm_label(*a)} on {s[0]} / {s[1]} / {transitions_label(s[2])}" for s, a in chosen.items()))
+    return chosen
+
+
+def improvements_over(
+    results: list[GroupResult], baselines: dict[tuple[str, str, int], tuple[str, str]], reps: int = DEFAULT_REPS,
+    seed: int = 0,
+) -> list[ImprovementResult]:
+    """Each group's probability of improvement over its setting's baseline group (``baseline_arms``), both
+    variants, on the tasks both evaluated; groups that share no task with it are left out."""
+    by_cell = {(r.key.setting, r.arm): r for r in results}
+    draws = itertools.count(seed + 4 * len(results))  # past the seeds summarise_groups drew from
     found = []
-    draws = itertools.count(seed)  # one bootstrap seed per comparison and variant
-    for setting in sorted({r.key.setting for r in results}):
-        chosen = [r for r in results if r.key.setting == setting]
-        matches = sorted((r for r in chosen if baseline in _arm_names(r)), key=lambda r: arm_sort_key(r.arm))
-        if len(matches) > 1:
-            raise ReportInputError(f"--baseline {baseline!r} is ambiguous: it names "
-                                   f"{', '.join(arm_label(*r.arm) for r in matches)}; give one of these")
-        if not matches:
-            continue
-        base = matches[0]
-        for result in (r for r in chosen if r is not base):
+    for setting, arm in sorted(baselines.items()):
+        base = by_cell[(setting, arm)]
+        for result in sorted((r for r in results if r.key.setting == setting and r is not base),
+                             key=lambda r: arm_sort_key(r.arm)):
             tasks = [t for t in result.group.tasks if t in base.group.tasks]
             if not tasks:
                 continue
@@ -109,11 +135,6 @@ def improvements_over(
                 task_probs[variant] = dict(zip(tasks, per_task))
             found.append(ImprovementResult(result, base, tasks, task_probs, domain))
     return found
-
-
-def _arm_names(result: GroupResult) -> set[str]:
-    agent, net = result.arm
-    return {arm_label(agent, net), agent, agent.split(":")[0]}
 
 
 def arm_label(agent: str, net: str) -> str:

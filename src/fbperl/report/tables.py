@@ -26,6 +26,8 @@ from fbperl.report.summary import GroupResult, ImprovementResult, arm_label
 THESIS_DATASETS = frozenset({"rnd", "diayn", "random"})  # what Tables 6.4/6.5 average over
 PARTIAL_MARK = "†"
 FEWER_DATASETS_MARK = "*"
+FEWER_TASKS_MARK = "‡"
+MIN_SEEDS_FOR_BOLD = 3  # a probability of improvement is bold only with this many seeds on each side
 
 
 @dataclass(frozen=True)
@@ -251,36 +253,37 @@ def statistics_table(results: list[GroupResult], setting: tuple[str, str, int]) 
     return table
 
 
-def improvement_table(improvements: list[ImprovementResult], setting: tuple[str, str, int]) -> Table | None:
-    """P(agent > baseline) per task and over tasks, final and best, with 95% CIs, for one setting; None
-    when the setting has no baseline group."""
+def improvement_table(improvements: list[ImprovementResult], setting: tuple[str, str, int]) -> Table:
+    """P(agent > baseline) per task and over tasks, final and best, with 95% CIs, for one setting that has
+    a baseline and another agent."""
     chosen = sorted((i for i in improvements if i.result.key.setting == setting),
                     key=lambda i: arm_sort_key(i.result.arm))
-    if not chosen:
-        return None
     domain, dataset, transitions = setting
     baseline = chosen[0].baseline
-    base_label = arm_label(*baseline.arm)
-    tasks = list(dict.fromkeys(t for i in chosen for t in i.tasks))
+    base_label = _marked_label(baseline)
+    tasks = list(baseline.group.tasks)  # every agent's tasks are among them (improvements_over)
     size_label = transitions_label(transitions)
     table = Table(name=f"improvement_{domain}_{dataset}_{size_label}",
                   title=f"{domain} · {dataset} · {size_label}: probability of improvement over {base_label}",
                   columns=["Agent", "Scores", "n", *tasks, "all tasks"], rows=[], label_columns=3)
+    fewer = False
     for improvement in chosen:
         table.rule_before.add(len(table.rows))
-        label = arm_label(*improvement.result.arm)
-        n_runs = f"{len(improvement.result.group.runs)} vs {len(baseline.group.runs)}"
+        label = _marked_label(improvement.result)
+        if len(improvement.tasks) < len(tasks):
+            label, fewer = label + FEWER_TASKS_MARK, True
+        n_x, n_y = len(improvement.result.group.runs), len(baseline.group.runs)
         for index, variant in enumerate(VARIANTS):
-            row = [label if index == 0 else "", VARIANT_SHORT[variant], n_runs]
+            row = [label if index == 0 else "", VARIANT_SHORT[variant], f"{n_x} vs {n_y}"]
             cells = [*(improvement.task_probs[variant].get(t) for t in tasks), improvement.domain[variant]]
             for column, (task, cell) in enumerate(zip([*tasks, "all tasks"], cells)):
-                row.append("—" if cell is None else f"{cell.probability:.2f} [{cell.ci.low:.2f}, {cell.ci.high:.2f}]")
-                if cell is not None and (cell.ci.low > 0.5 or cell.ci.high < 0.5):
+                row.append("—" if cell is None else f"{fmt(cell.probability, 2)} {fmt_interval(cell.ci.low, cell.ci.high, 2)}")
+                if cell is not None and min(n_x, n_y) >= MIN_SEEDS_FOR_BOLD and not cell.ci.contains(0.5):
                     table.bold.add((len(table.rows), 3 + column))
                 table.records.append({
-                    "domain": domain, "dataset": dataset, "transitions": transitions, "agent": label,
-                    "baseline": base_label, "variant": variant, "task": task,
-                    "n_runs": len(improvement.result.group.runs), "n_runs_baseline": len(baseline.group.runs),
+                    "domain": domain, "dataset": dataset, "transitions": transitions,
+                    "agent": arm_label(*improvement.result.arm), "baseline": arm_label(*baseline.arm),
+                    "variant": variant, "task": task, "n_runs": n_x, "n_runs_baseline": n_y,
                     "probability": None if cell is None else cell.probability,
                     "ci_low": None if cell is None else cell.ci.low, "ci_high": None if cell is None else cell.ci.high})
             table.rows.append(row)
@@ -288,11 +291,21 @@ def improvement_table(improvements: list[ImprovementResult], setting: tuple[str,
         f"P(X > Y): the probability that a run of the row's agent scores above a run of {base_label} on a task, "
         "ties counting one half (rliable's probability of improvement, the Mann-Whitney U statistic over n_x n_y); "
         "'all tasks' is its mean over the tasks. 0.5 = neither is ahead.",
-        "95% CIs: stratified bootstrap (rliable) that resamples each agent's seeds within each task; bold = the "
-        "interval excludes 0.5. n = seeds of the agent vs of the baseline.",
+        "95% CIs: stratified bootstrap (rliable) that resamples each agent's seeds within each task. Bold = the "
+        f"interval excludes 0.5, with at least {MIN_SEEDS_FOR_BOLD} seeds on each side (samples that do not overlap "
+        "give a zero-width interval however few seeds they hold). n = seeds of the agent vs of the baseline.",
         f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
     ]
+    if fewer:
+        table.notes.append(f"{FEWER_TASKS_MARK} evaluated on fewer of these tasks than the others ('—'); its "
+                           "'all tasks' is over the tasks it shares with the baseline.")
+    if any(i.result.group.partial_included for i in chosen) or baseline.group.partial_included:
+        table.notes.append(f"{PARTIAL_MARK} includes partial runs (--include-partial).")
     return table
+
+
+def _marked_label(result: GroupResult) -> str:
+    return arm_label(*result.arm) + (PARTIAL_MARK if result.group.partial_included else "")
 
 
 def goal_success_table(results: list[GroupResult]) -> Table | None:
