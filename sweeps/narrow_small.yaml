@@ -6,7 +6,7 @@
 # held 20 steps, every room in the data): 10k and 30k transitions, i.e. 10 and 30 of its 1000-step episodes.
 #
 #   fbperl sweep sweeps/narrow_small.yaml --local --max-concurrent 2 --out runs/narrow_small
-#   fbperl report runs/narrow_small --out runs/narrow_small/report
+#   fbperl report runs/narrow_small --baseline fb --out runs/narrow_small/report
 #
 # The recipe is narrow_actions' (the maze recipe, 16k updates). Agents: `fb` as it is (`base`), and `fbperl-reg`
 # with fb's networks and optimiser and FB's own target, so that it differs from `fb` by the regulariser alone:
@@ -15,10 +15,11 @@
 # 0.01 (`whiten_breg001`) -- the three forms that were FB's level on the 100k data; and the regulariser
 # bootstrapped with O's in-sample value, under FB's target (`whiten_o_bdetach_breg001`) and under the thesis's
 # in-sample FB target (`insample_whiten_bdetach_breg001`).
-# 8 seeds, 2 sizes: 96 runs. What has run (at 30k: seeds 0-6 of fb and whiten_breg001, 0-4 of whiten_bdetach_breg001;
-# at 10k: seed 0), with results: docs/results/narrow_data_recipe.md.
+# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 at 30k: 120 runs. What has run (at 30k: seeds 0-19 of
+# fb and whiten_breg001, 0-4 of whiten_bdetach_breg001; at 10k: seed 0), with results:
+# docs/results/narrow_data_recipe.md (seventh and eighth sessions; at 20 seeds the two are level).
 name: narrow_small
-description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds
+description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds (20 for fb and whiten_breg001 at 30k)
 agents: [fb, fbperl-reg]
 domains: [point_mass_maze]
 datasets:
