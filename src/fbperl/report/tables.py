@@ -297,7 +297,7 @@ def improvement_table(improvements: list[ImprovementResult], setting: tuple[str,
         f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
     ]
     if fewer:
-        table.notes.append(f"{FEWER_TASKS_MARK} evaluated on fewer of these tasks than the others ('—'); its "
+        table.notes.append(f"{FEWER_TASKS_MARK} evaluated on fewer of these tasks than the baseline ('—'); its "
                            "'all tasks' is over the tasks it shares with the baseline.")
     if any(i.result.group.partial_included for i in chosen) or baseline.group.partial_included:
         table.notes.append(f"{PARTIAL_MARK} includes partial runs (--include-partial).")
