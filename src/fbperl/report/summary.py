@@ -122,6 +122,7 @@ def improvements_over(
     found = []
     for setting, arm in sorted(baselines.items()):
         base = by_cell[(setting, arm)]
+        base_scores = {variant: base.group.score_matrix(variant) for variant in VARIANTS}  # once per setting
         for result in sorted((r for r in results if r.key.setting == setting and r is not base),
                              key=lambda r: arm_sort_key(r.arm)):
             tasks = [t for t in result.group.tasks if t in base.group.tasks]
@@ -130,7 +131,7 @@ def improvements_over(
             task_probs, domain = {}, {}
             for variant in VARIANTS:
                 x = result.group.score_matrix(variant)[:, [result.group.tasks.index(t) for t in tasks]]
-                y = base.group.score_matrix(variant)[:, [base.group.tasks.index(t) for t in tasks]]
+                y = base_scores[variant][:, [base.group.tasks.index(t) for t in tasks]]
                 per_task, domain[variant] = improvement_probabilities(x, y, reps=reps, seed=next(draws))
                 task_probs[variant] = dict(zip(tasks, per_task))
             found.append(ImprovementResult(result, base, tasks, task_probs, domain))

@@ -236,7 +236,7 @@ def statistics_table(results: list[GroupResult], setting: tuple[str, str, int]) 
                   columns=columns, rows=[])
     for result in chosen:
         table.rule_before.add(len(table.rows))
-        label = arm_label(*result.arm) + (PARTIAL_MARK if result.group.partial_included else "")
+        label = _marked_label(result)
         for index, task in enumerate([*result.group.tasks, "all tasks"]):
             row = [label if index == 0 else "", task, str(result.domain_stats["final"].n_runs)]
             for variant in ("final", "best"):
