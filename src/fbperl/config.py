@@ -65,6 +65,11 @@ class AgentConfig:
     expectile: float = 0.7  # tau of the expectile loss for O ("regularization tau")
     o_orthogonal_coef: float = 0.0  # >0: also regress O orthogonal to z on F (0 = SPEC/thesis L_O)
     b_reg_coef: float = 0.0  # implicit-reward B regulariser; 1.0 in fbperl-reg
+    # b_reg_anneal_steps > 0: the regulariser's weight is b_reg_coef up to update b_reg_anneal_from, then falls
+    # linearly to 0 over b_reg_anneal_steps updates (a stabiliser for the early updates only; not in SPEC/thesis,
+    # whose weight is constant: 0 = constant)
+    b_reg_anneal_from: int = 0
+    b_reg_anneal_steps: int = 0
     b_reg_ridge: float = 0.0  # >0: ridge on (1/b) B^T B before its inverse (0 = SPEC; for z_dim > distinct states)
     b_reg_detach_reward: bool = False  # True: no gradient into B through the regulariser's r_hat (False = SPEC)
     b_reg_detach_covariance: bool = False  # True: r_hat's covariance inverse is a constant (False = SPEC)
@@ -567,6 +572,11 @@ def validate(cfg: Config) -> None:
     if a.b_reg_bootstrap == "target_f" and a.in_sample_target:
         raise ConfigError("b_reg_bootstrap=target_f bootstraps the B regulariser with FB's own target "
                           "F^-(s', pi(s'), z): it needs in_sample_target=false")
+    if a.b_reg_anneal_from < 0 or a.b_reg_anneal_steps < 0:
+        raise ConfigError(f"b_reg_anneal_from={a.b_reg_anneal_from} and b_reg_anneal_steps={a.b_reg_anneal_steps} "
+                          "must be >= 0")
+    if a.b_reg_anneal_steps > 0 and a.b_reg_coef <= 0:
+        raise ConfigError("b_reg_anneal_steps > 0 anneals the B regulariser's weight: it needs b_reg_coef > 0")
     if a.b_reg_coef > 0 and not a.o_network:
         raise ConfigError("b_reg_coef > 0 needs o_network=true (the regulariser comes with FB-PERL-regularized's O "
                           "network; its default bootstrap is O(s', z))")

@@ -30,10 +30,10 @@ CUDA_GRAPHS_ON_CPU = ("cuda_graphs=true needs a CUDA device; this run's device i
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def _agent(agent_name: str, compile_: bool):
+def _agent(agent_name: str, compile_: bool, **overrides):
     cfg = config_for(agent_name, "demo")
-    set_key(cfg, "batch_size", BATCH)
-    set_key(cfg, "compile", compile_)
+    for key, value in {"batch_size": BATCH, "compile": compile_, **overrides}.items():
+        set_key(cfg, key, value)
     return make_agent(cfg, OBS_DIM, ACTION_DIM)
 
 
@@ -147,3 +147,23 @@ def test_compiled_update_matches_eager_and_checkpoints_cross_load(agent_name, tm
         assert torch.equal(compiled.parameters_vector(), eager.parameters_vector()) and compiled.step == 3
         _assert_close(_run(eager, batches[3:])[0], _run(compiled, batches[3:])[0], 1e-4)
     assert compiled.compile_mode == "default"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_compiled_update_with_an_annealed_regulariser_matches_eager_without_recompiling():
+    """The annealed B regulariser weight enters the compiled FB terms as a tensor: each update's new weight
+    reuses the one graph (dynamo would raise on a recompile) and the losses stay the eager ones."""
+    keys = {"z_dim": 16, "in_sample_target": False, "b_reg_bootstrap": "target_f", "b_reg_reward": "whitened",
+            "b_reg_coef": 0.1, "b_reg_anneal_from": 1, "b_reg_anneal_steps": 2}
+    batches = _batches(4)
+    with torch._inductor.config.patch(fallback_random=True):
+        eager, compiled = _agent("fbperl-reg", False, **keys), _agent("fbperl-reg", True, **keys)
+        eager_metrics = _run(eager, batches)
+        with torch._dynamo.config.patch(error_on_recompile=True):
+            compiled_metrics = _run(compiled, batches)
+    assert compiled.compile_mode == "default", "compilation fell back to eager"
+    assert [m["b_reg_weight"] for m in compiled_metrics] == pytest.approx([0.1, 0.1, 0.05, 0.0])
+    for eager_step, compiled_step in zip(eager_metrics, compiled_metrics):
+        for key in ("fb_loss", "b_reg_loss", "o_loss"):
+            assert compiled_step[key] == pytest.approx(eager_step[key], rel=1e-3, abs=1e-6), key

@@ -316,3 +316,36 @@ def test_stale_actor_gradients_on_f_do_not_leak_into_the_fb_step():
     polluted._update_fb(batch, z)
     for p, q in zip(reference.model.forward_map.parameters(), polluted.model.forward_map.parameters()):
         torch.testing.assert_close(p, q, rtol=0, atol=0)
+
+
+def test_annealed_b_regulariser_weight_falls_linearly_to_zero_and_scales_only_the_regulariser():
+    """b_reg_anneal_from / b_reg_anneal_steps: the weight is b_reg_coef until update 100, then falls linearly to 0 over
+    200 updates; the FB terms add weight x L_B and nothing else changes with it."""
+    no_dropout = {"f_dropout": 0.0, "b_dropout": 0.0}
+    keys = {"in_sample_target": False, "b_reg_bootstrap": "target_f", "b_reg_reward": "whitened", "b_reg_coef": 0.1,
+            **no_dropout}
+    agent = build("fbperl-reg", b_reg_anneal_from=100, b_reg_anneal_steps=200, **keys)
+    weights = [agent.b_reg_weight(step) for step in (0, 100, 150, 200, 299, 300, 10_000)]
+    assert weights == pytest.approx([0.1, 0.1, 0.075, 0.05, 0.0005, 0.0, 0.0])
+    assert build("fbperl-reg", **keys).b_reg_weight(10_000) == 0.1  # anneal_steps 0: constant (SPEC)
+    assert build("fbperl-reg", **keys)._b_reg_weight() is None
+    args, metrics, *_ = q_loss_terms(agent)
+    with torch.no_grad():
+        totals = [agent._fb_terms(*args, None, torch.tensor(w))[0] for w in (0.0, 0.03)]
+        constant = agent._fb_terms(*args)  # no weight given: b_reg_coef
+    torch.testing.assert_close(totals[1] - totals[0], 0.03 * metrics["b_reg_loss"], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(constant[0] - totals[0], 0.1 * metrics["b_reg_loss"], rtol=1e-4, atol=1e-4)
+    agent.step = 150
+    assert "b_reg_weight" not in metrics and float(agent.update(make_batch())["b_reg_weight"]) == pytest.approx(0.075)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"b_reg_anneal_steps": -1}, "must be >= 0"),
+    ({"b_reg_coef": 0.0, "b_reg_anneal_steps": 100}, "needs b_reg_coef > 0"),
+])
+def test_b_regulariser_anneal_is_validated(overrides, message):
+    cfg = config_for("fbperl-reg", "demo")
+    for key, value in overrides.items():
+        set_key(cfg, key, value)
+    with pytest.raises(ConfigError, match=message):
+        validate(cfg)

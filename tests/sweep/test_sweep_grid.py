@@ -292,3 +292,20 @@ def test_narrow_small_sweep_trains_on_subsets_and_differs_from_fb_by_the_regular
     assert (whitened["b_reg_reward"], whitened["b_reg_detach_reward"], whitened["b_reg_coef"]) == ("whitened", False, 0.01)
     thesis_like = configs["fbperl-reg", "insample_whiten_bdetach_breg001"]["agent"]
     assert (thesis_like["in_sample_target"], thesis_like["b_reg_bootstrap"]) == (True, "o")
+
+
+def test_narrow_diverge_sweep_is_the_issues_setting_and_differs_from_fb_by_the_regulariser_alone(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "narrow_diverge.yaml")
+    assert [e.collect for e in sweep.datasets] == [{"algo": "rnd", "transitions": 100000, "seed": 0}]
+    specs = expand(sweep, tmp_path, data_root=tmp_path)
+    assert len(specs) == 12 and {s.variant for s in specs if s.agent == "fb"} == {"base"}
+    configs = resolved_configs(specs, lambda s: s.seed == 0)
+    fb = configs["fb", "base"]
+    assert (fb["net"], fb["agent"]["batch_size"], fb["agent"]["transition_steps"], fb["arch"]["obs_norm"],
+            fb["arch"]["b_input"]) == ("small", 512, 1, False, "observation")  # the SPEC defaults at net=small
+    regulariser = {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward",
+                   "b_reg_anneal_from", "b_reg_anneal_steps"}
+    for (agent, variant), config in configs.items():
+        assert differing_keys(fb, config) - {"label"} <= regulariser, variant
+    annealed = configs["fbperl-reg", "whiten_breg01_anneal"]["agent"]
+    assert (annealed["b_reg_coef"], annealed["b_reg_anneal_from"], annealed["b_reg_anneal_steps"]) == (0.1, 2500, 5000)

@@ -261,7 +261,7 @@ class FBAgent:
         discount = self._discount(batch)
         noise = self._target_noise(batch.next_obs)
         measure_obs = batch.next_obs if batch.measure_obs is None else batch.measure_obs
-        args = (batch.obs, batch.action, batch.next_obs, measure_obs, z, discount, noise, mix)
+        args = (batch.obs, batch.action, batch.next_obs, measure_obs, z, discount, noise, mix, self._b_reg_weight())
         total, metrics, forward, backward, f_dot_z, z = self._call("fb", self._fb_terms_fn, self._fb_terms, *args)
         # eager: the conservative term steps its own multiplier; value regularisers are small heads
         if a.conservative != "none":
@@ -277,7 +277,22 @@ class FBAgent:
         metrics["fz_abs_max"] = f_dot_z.detach().abs().max()
         return metrics, z
 
-    def _fb_terms(self, obs, action, next_obs, measure_obs, z, discount, noise, mix=None):
+    def b_reg_weight(self, step: int) -> float:
+        """The B regulariser's weight at update ``step`` (0-based): ``b_reg_coef``, annealed linearly to 0 over
+        ``b_reg_anneal_steps`` updates from update ``b_reg_anneal_from`` when that is > 0."""
+        a = self.cfg.agent
+        if a.b_reg_anneal_steps <= 0:
+            return a.b_reg_coef
+        return a.b_reg_coef * min(max(1.0 - (step - a.b_reg_anneal_from) / a.b_reg_anneal_steps, 0.0), 1.0)
+
+    def _b_reg_weight(self) -> torch.Tensor | None:
+        """This update's regulariser weight as a tensor argument of the FB terms (a Python float would make
+        torch.compile specialise on each value), or None for a constant weight."""
+        if self.cfg.agent.b_reg_coef <= 0 or self.cfg.agent.b_reg_anneal_steps <= 0:
+            return None
+        return torch.tensor(self.b_reg_weight(self.step), device=self.device)
+
+    def _fb_terms(self, obs, action, next_obs, measure_obs, z, discount, noise, mix=None, b_reg_weight=None):
         """FB loss (+ orthonormality, + O's terms) of one batch: no random draw, no optimiser step.
 
         ``measure_obs`` is what B reads: ``next_obs``, or with ``measure_state=segment`` a uniformly drawn
@@ -287,6 +302,8 @@ class FBAgent:
 
         ``mix`` = (Gaussian z, permutation, mask) of :func:`~fbperl.model.draw_training_z` (then ``z`` is
         None): z is formed here from this step's B(s'), B(s'_perm(i)) where the mask is true.
+        ``b_reg_weight``: this update's B regulariser weight (a 0-d tensor) when it is annealed; None =
+        ``b_reg_coef``.
         """
         a = self.cfg.agent
         if mix is not None:
@@ -316,10 +333,12 @@ class FBAgent:
                    "ortho_diag": ortho_diag.detach()}
         f_dot_z = losses.min_over_heads((forward.float() * z).sum(-1))  # (b,)
         if self.in_sample_value is not None:
-            total = total + self._in_sample_terms(obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics)
+            total = total + self._in_sample_terms(obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics,
+                                                  b_reg_weight)
         return total, metrics, forward, backward, f_dot_z, z
 
-    def _in_sample_terms(self, obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics) -> torch.Tensor:
+    def _in_sample_terms(self, obs, bootstrap, z, forward, f_dot_z, backward, discount, metrics,
+                         b_reg_weight=None) -> torch.Tensor:
         """Expectile loss for O on dataset actions, and the implicit-reward B regulariser (``bootstrap`` = O(s', z)^T z,
         or F^-(s', pi(s'), z)^T z with ``b_reg_bootstrap=target_f``, computed without a graph: a constant)."""
         a = self.cfg.agent
@@ -338,7 +357,11 @@ class FBAgent:
                                               a.b_reg_detach_reward, a.b_reg_detach_covariance,
                                               whitened=a.b_reg_reward == "whitened")
             metrics["b_reg_loss"] = b_reg.detach()
-            term = term + a.b_reg_coef * b_reg
+            if b_reg_weight is None:
+                term = term + a.b_reg_coef * b_reg
+            else:
+                metrics["b_reg_weight"] = b_reg_weight.detach()
+                term = term + b_reg_weight * b_reg
         return term
 
     def _conservative_term(self, batch, z, forward, backward, metrics) -> torch.Tensor:
