@@ -182,6 +182,37 @@ def test_baseline_adds_probability_of_improvement_tables(tmp_path, make_run, cap
     assert not (tmp_path / "r2").exists()
 
 
+def test_baseline_adds_a_seed_paired_difference_table(tmp_path, make_run, capsys):
+    """--baseline fb also pairs each agent's runs with fb's by seed, on the seeds both ran. fbperl-reg scores 5
+    above fb at every seed (seeds 0-3 shared, its seed 4 has no partner): +5.0 [5.0, 5.0] · 4/0, bold. fb+singleq
+    scores 5 above at seeds 0, 1, 3 and 25 below at seed 2: mean -2.5, 3 seeds won, 1 lost, not bold. vcfb shares
+    one seed with fb: no paired row."""
+    from .conftest import default_score
+
+    plus = lambda task, step, seed, episode: default_score(task, step, seed, episode) + 5  # noqa: E731
+    mixed = lambda task, step, seed, episode: (default_score(task, step, seed, episode)  # noqa: E731
+                                               + (-25 if seed == 2 else 5))
+    for seed in range(4):
+        make_run(f"fb/s{seed}", agent="fb", seed=seed)
+        make_run(f"mixed/s{seed}", agent="fb+singleq", seed=seed, score=mixed)
+    for seed in range(5):
+        make_run(f"reg/s{seed}", agent="fbperl-reg", seed=seed, score=plus)
+    for seed in (3, 7, 8):
+        make_run(f"vcfb/s{seed}", agent="vcfb", seed=seed)
+    out = tmp_path / "report"
+    assert run_cli(capsys, tmp_path / "runs", "--out", out, "--bootstrap-reps", "200", "--baseline", "fb")[0] == 0
+    table = (out / "tables" / "paired_walker_rnd_10M.md").read_text()
+    assert "difference from fb, paired by seed" in table and "| vcfb" not in table
+    reg = next(line for line in table.splitlines() if line.startswith("| fbperl-reg |"))
+    assert reg.count("**+5.0 [5.0, 5.0] · 4/0**") == 5 and "| final | 4 |" in reg
+    mixed_row = next(line for line in table.splitlines() if line.startswith("| fb+singleq |"))
+    assert mixed_row.count("-2.5 [") == 5 and mixed_row.count("· 3/1") == 5 and "**" not in mixed_row
+    records = list(csv.DictReader(open(out / "tables" / "paired_walker_rnd_10M.csv")))
+    assert {(r["agent"], r["seeds"]) for r in records} == {("fbperl-reg", "0 1 2 3"), ("fb+singleq", "0 1 2 3")}
+    assert {float(r["difference"]) for r in records if r["agent"] == "fbperl-reg"} == {5.0}
+    assert "Difference from the baseline, paired by seed" in (out / "REPORT.md").read_text()
+
+
 def test_baseline_names_are_matched_label_first_then_agent_then_without_variant(tmp_path, make_run, capsys):
     """'fb' is the default-net fb column's label, so it picks that column although 'fb [small]' has agent fb too;
     'fb:base' (an agent) picks fb:base [small]; 'fbperl-reg' (the agent without its variant) matches two columns

@@ -10,6 +10,7 @@ from rliable import library as rly_library
 from rliable import metrics as rly_metrics
 
 from fbperl.report.stats import (
+    paired_differences,
     improvement_probabilities, mean_curve_band, performance_profiles, probability_greater, sample_std,
     score_distribution, seeded_global_rng, summarise_matrix, trimmed_mean_25,
 )
@@ -152,6 +153,24 @@ def test_fast_probability_of_improvement_equals_rliable(runs_x, runs_y):
     for m in range(4):
         assert fast[m] == pytest.approx(rly_metrics.probability_of_improvement(x[:, [m]], y[:, [m]]), abs=1e-12)
     assert fast.mean() == pytest.approx(rly_metrics.probability_of_improvement(x, y), abs=1e-12)
+
+
+def test_paired_differences_by_hand():
+    """Seeds' differences x - y: task 0 (2, 3, -1), mean 4/3, 2 seeds won and 1 lost; task 1 (0, -1, 4), mean 1,
+    1 won and 1 lost (a tie counts in neither); over tasks the per-seed means (1, 1, 1.5): mean 7/6, won 3 of 3,
+    and its interval is the range of means of 3 draws from (1, 1, 1.5): within [1, 1.5]. Whole seeds are
+    resampled, so a constant difference has a zero-width interval."""
+    x = np.array([[3.0, 1.0], [5.0, 2.0], [1.0, 4.0]])
+    y = np.array([[1.0, 1.0], [2.0, 3.0], [2.0, 0.0]])
+    per_task, overall = paired_differences(x, y, reps=500, seed=3)
+    assert [(t.mean, t.wins, t.losses) for t in per_task] == [(pytest.approx(4 / 3), 2, 1), (1.0, 1, 1)]
+    assert (overall.mean, overall.wins, overall.losses) == (pytest.approx(7 / 6), 3, 0)
+    assert 1.0 <= overall.ci.low <= 7 / 6 <= overall.ci.high <= 1.5
+    assert all(t.ci.low <= t.mean <= t.ci.high for t in per_task)
+    _, constant = paired_differences(y + 5.0, y, reps=100)
+    assert (constant.mean, constant.ci.low, constant.ci.high, constant.wins) == (5.0, 5.0, 5.0, 3)
+    with pytest.raises(ValueError, match="same shape"):
+        paired_differences(x, y[:2])
 
 
 def test_probability_of_improvement_limits_and_symmetry():

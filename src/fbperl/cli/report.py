@@ -27,7 +27,8 @@ def register(subparsers) -> None:
                         help="use unfinished or shorter runs in the statistics (they are marked †) instead of leaving them out")
     parser.add_argument("--baseline", metavar="AGENT",
                         help="also tabulate every agent's probability of improvement over this agent column, "
-                        "P(X > Y) per task with 95%% CIs (rliable); matched as the label the tables print "
+                        "P(X > Y) per task with 95%% CIs (rliable), and the difference from it paired by seed where the "
+                        "seeds are shared; matched as the label the tables print "
                         "('fb:base [demo]'), then as the agent ('fb:base'), then without the sweep variant ('fb')")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
     parser.set_defaults(func=run)

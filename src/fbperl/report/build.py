@@ -29,7 +29,7 @@ from fbperl.report.summary import (
     GroupResult, ImprovementResult, baseline_arms, improvements_over, summarise_groups, summary_records,
 )
 from fbperl.report.tables import (
-    dataset_average_table, goal_success_table, improvement_table, per_dataset_table, statistics_table,
+    dataset_average_table, goal_success_table, improvement_table, paired_table, per_dataset_table, statistics_table,
 )
 
 log = logging.getLogger("fbperl.report")
@@ -125,7 +125,7 @@ def build_tables(results: list[GroupResult], lookup: ThesisLookup,
     """Table 6.3 layout per (dataset, size) and variant (best first, as the thesis), Tables 6.4/6.5
     layout per size when it has several datasets, one statistics table per setting, the goal-success
     table where runs evaluated maze goals, and one probability-of-improvement table per setting that has
-    the baseline."""
+    the baseline, with one seed-paired difference table where another agent shares seeds with it."""
     tables = []
     dataset_sizes = sorted({(r.key.dataset, r.key.transitions) for r in results}, key=lambda d: (-d[1], d[0]))
     for dataset, transitions in dataset_sizes:
@@ -141,6 +141,9 @@ def build_tables(results: list[GroupResult], lookup: ThesisLookup,
     tables += [goals] if goals else []
     for setting in sorted({i.result.key.setting for i in improvements}):
         tables.append(improvement_table(improvements, setting))
+    for setting in sorted({i.result.key.setting for i in improvements}):
+        paired = paired_table(improvements, setting)
+        tables += [paired] if paired else []
     return tables
 
 

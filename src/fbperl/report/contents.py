@@ -58,6 +58,8 @@ FILE_NOTES = [
     "`tables/goal_success`: maze goal success per kind of goal (from the task's start, from random starts), final, in %.",
     "`tables/improvement_*` (with `--baseline`): P(agent > baseline) per task and over tasks, final and best, with "
     "95% CIs, per domain, dataset and size.",
+    "`tables/paired_*` (with `--baseline`, where an agent shares 2+ seeds with it): agent − baseline paired by seed, "
+    "per task and over tasks, final and best, with 95% CIs and the seeds won / lost.",
     "`summary.csv`: one row per group × variant × task (and 'all tasks') with mean, std, IQM, CIs and the thesis value; "
     "level `goals` rows hold the goal success in %.",
     "`runs.csv`: every run found, whether it was used, and why not.",
@@ -138,6 +140,7 @@ def table_blocks(tables: list[Table]) -> list[Block]:
         ("Statistics per setting (mean, IQM, 95% CIs)", "stats_"),
         ("Goal success (maze goals)", "goal_success"),
         ("Probability of improvement over the baseline (--baseline)", "improvement_"),
+        ("Difference from the baseline, paired by seed (--baseline)", "paired_"),
     ]
     blocks: list[Block] = [Heading("Tables")]
     for heading, prefix in sections:

@@ -62,6 +62,17 @@ class Improvement:
     ci: Interval
 
 
+@dataclass(frozen=True)
+class PairedDifference:
+    """Mean over shared seeds of X - Y on one task (or of its mean over tasks), with a 95% CI from a bootstrap
+    over seeds, and how many seeds X scores above (``wins``) and below (``losses``) Y."""
+
+    mean: float
+    ci: Interval
+    wins: int
+    losses: int
+
+
 @contextlib.contextmanager
 def seeded_global_rng(seed: int) -> Iterator[None]:
     """Seed NumPy's global generator for the block, then restore the caller's state.
@@ -193,6 +204,34 @@ def improvement_probabilities(
     ])
     found = [Improvement(float(point[k]), Interval(float(interval[0, k]), float(interval[1, k])))
              for k in range(n_tasks + 1)]
+    return found[:-1], found[-1]
+
+
+def paired_differences(
+    scores_x: np.ndarray, scores_y: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0
+) -> tuple[list[PairedDifference], PairedDifference]:
+    """X - Y per task and over tasks for two (seeds × tasks) matrices whose rows are the same seeds, with 95%
+    percentile CIs from one bootstrap that resamples whole seeds (the same rows of X and Y, for every task).
+
+    Pairing removes what a seed shares between the two agents (its data subset, with ``dataset_subset``): the
+    statistic to read when the seed, not the agent, decides most of a run's score. rliable has no paired
+    statistic; this is the plain percentile bootstrap of a mean, over seeds.
+    """
+    scores_x, scores_y = np.asarray(scores_x, dtype=float), np.asarray(scores_y, dtype=float)
+    if scores_x.ndim != 2 or scores_x.shape != scores_y.shape or 0 in scores_x.shape:
+        raise ValueError(f"expected two non-empty (seeds x tasks) matrices of the same shape, got shapes "
+                         f"{scores_x.shape} and {scores_y.shape}")
+    diff = scores_x - scores_y
+    rows = np.random.default_rng(seed).integers(0, diff.shape[0], size=(reps, diff.shape[0]))
+    resampled = diff[rows].mean(axis=1)  # (reps, tasks)
+    resampled = np.concatenate([resampled, resampled.mean(axis=1, keepdims=True)], axis=1)
+    tail = 100 * (1 - CONFIDENCE) / 2
+    low, high = np.percentile(resampled, [tail, 100 - tail], axis=0)
+    point = np.concatenate([diff.mean(axis=0), [diff.mean()]])
+    per_seed = np.concatenate([diff, diff.mean(axis=1, keepdims=True)], axis=1)
+    found = [PairedDifference(float(point[k]), Interval(float(low[k]), float(high[k])),
+                              int((per_seed[:, k] > 0).sum()), int((per_seed[:, k] < 0).sum()))
+             for k in range(diff.shape[1] + 1)]
     return found[:-1], found[-1]
 
 

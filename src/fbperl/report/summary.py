@@ -4,7 +4,8 @@ For a group with score matrix X (runs × tasks): per task m, mean_n X[n, m], std
 for the domain, rliable's aggregate mean and IQM over all of X (see ``stats.summarise_matrix``). Goal
 success (maze): the same aggregates over the (runs × goals) matrix of final success rates, in percent.
 Against a baseline (``--baseline``): every other group's probability of improvement over the baseline's
-group of the same setting, P(X > Y) per task and over tasks (see ``stats.improvement_probabilities``).
+group of the same setting, P(X > Y) per task and over tasks (see ``stats.improvement_probabilities``), and
+the difference X - Y paired by seed where the two share seeds (``stats.paired_differences``).
 """
 
 from __future__ import annotations
@@ -15,15 +16,20 @@ import sys
 from collections import defaultdict
 from dataclasses import dataclass, field
 
+import numpy as np
 from tqdm import tqdm
 
 from fbperl.report.collect import GroupKey, ReportInputError, transitions_label
 from fbperl.report.groups import GOAL_KINDS, VARIANTS, RunGroup
 from fbperl.report.reference import AVERAGE_TASK, PER_DATASET_TABLES, ThesisLookup, thesis_size_class
 from fbperl.report.sorting import arm_sort_key, ordered_arms
-from fbperl.report.stats import DEFAULT_REPS, Improvement, ScoreStats, improvement_probabilities, summarise_matrix
+from fbperl.report.stats import (
+    DEFAULT_REPS, Improvement, PairedDifference, ScoreStats, improvement_probabilities, paired_differences,
+    summarise_matrix,
+)
 
 log = logging.getLogger("fbperl.report")
+MIN_PAIRED_SEEDS = 2  # fewer shared seeds: no paired difference (one seed has no spread to bootstrap)
 
 
 @dataclass
@@ -69,13 +75,17 @@ def summarise_groups(
 
 @dataclass
 class ImprovementResult:
-    """P(group > baseline) on the tasks both evaluated: ``task_probs[variant][task]``, ``domain[variant]``."""
+    """P(group > baseline) on the tasks both evaluated: ``task_probs[variant][task]``, ``domain[variant]``; and
+    the difference group - baseline paired by seed on the seeds both ran (``paired_seeds``, at least
+    ``MIN_PAIRED_SEEDS``, else no ``paired``): ``paired[variant]`` = (per task, over tasks)."""
 
     result: GroupResult
     baseline: GroupResult
     tasks: list[str]
     task_probs: dict[str, dict[str, Improvement]]
     domain: dict[str, Improvement]
+    paired_seeds: list[int] = field(default_factory=list)
+    paired: dict[str, tuple[dict[str, PairedDifference], PairedDifference]] = field(default_factory=dict)
 
 
 def baseline_arms(keys: list[GroupKey], baseline: str) -> dict[tuple[str, str, int], tuple[str, str]]:
@@ -134,8 +144,27 @@ def improvements_over(
                 y = base_scores[variant][:, [base.group.tasks.index(t) for t in tasks]]
                 per_task, domain[variant] = improvement_probabilities(x, y, reps=reps, seed=next(draws))
                 task_probs[variant] = dict(zip(tasks, per_task))
-            found.append(ImprovementResult(result, base, tasks, task_probs, domain))
+            seeds, paired = _paired_by_seed(result, base, tasks, reps, next(draws))
+            found.append(ImprovementResult(result, base, tasks, task_probs, domain, seeds, paired))
     return found
+
+
+def _paired_by_seed(result: GroupResult, base: GroupResult, tasks: list[str], reps: int, seed: int):
+    """(shared seeds, {variant: (per task, over tasks)}) of the seed-paired difference; none when fewer than
+    ``MIN_PAIRED_SEEDS`` seeds are shared or a seed has two runs on one side (then nothing pairs them)."""
+    x_seeds, y_seeds = result.group.seeds, base.group.seeds
+    shared = sorted(set(x_seeds) & set(y_seeds))
+    if len(shared) < MIN_PAIRED_SEEDS or len(set(x_seeds)) < len(x_seeds) or len(set(y_seeds)) < len(y_seeds):
+        return [], {}
+    x_rows, y_rows = [x_seeds.index(s) for s in shared], [y_seeds.index(s) for s in shared]
+    x_cols, y_cols = [result.group.tasks.index(t) for t in tasks], [base.group.tasks.index(t) for t in tasks]
+    paired = {}
+    for offset, variant in enumerate(VARIANTS):
+        x = result.group.score_matrix(variant)[np.ix_(x_rows, x_cols)]
+        y = base.group.score_matrix(variant)[np.ix_(y_rows, y_cols)]
+        per_task, overall = paired_differences(x, y, reps=reps, seed=seed + offset)
+        paired[variant] = (dict(zip(tasks, per_task)), overall)
+    return shared, paired
 
 
 def arm_label(agent: str, net: str) -> str:

@@ -1,7 +1,7 @@
 """Table layouts: the thesis's Table 6.3 (one dataset), Tables 6.4/6.5 (averaged over datasets), and the
 per-setting statistics table (mean, std, IQM and 95% stratified-bootstrap CIs), the goal-success table
 (maze goals: final success rate in percent, mean over runs × goals with its 95% CI), and, against a baseline,
-the per-setting probability-of-improvement table.
+the per-setting probability-of-improvement and seed-paired difference tables.
 
 Domain rows are means over tasks, ā = (1/M) Σ_m mean_m; the all-domains row is the mean of the
 domain rows. Δ = ours − thesis, by mean, or by IQM where the thesis printed an IQM.
@@ -302,6 +302,67 @@ def improvement_table(improvements: list[ImprovementResult], setting: tuple[str,
     if any(i.result.group.partial_included for i in chosen) or baseline.group.partial_included:
         table.notes.append(f"{PARTIAL_MARK} includes partial runs (--include-partial).")
     return table
+
+
+def paired_table(improvements: list[ImprovementResult], setting: tuple[str, str, int]) -> Table | None:
+    """Agent - baseline paired by seed, per task and over tasks, final and best, with 95% CIs and the seeds won
+    and lost, for one setting; None where no agent shares enough seeds with the baseline."""
+    chosen = sorted((i for i in improvements if i.result.key.setting == setting and i.paired),
+                    key=lambda i: arm_sort_key(i.result.arm))
+    if not chosen:
+        return None
+    domain, dataset, transitions = setting
+    baseline = chosen[0].baseline
+    base_label = _marked_label(baseline)
+    tasks = list(baseline.group.tasks)
+    size_label = transitions_label(transitions)
+    table = Table(name=f"paired_{domain}_{dataset}_{size_label}",
+                  title=f"{domain} · {dataset} · {size_label}: difference from {base_label}, paired by seed",
+                  columns=["Agent", "Scores", "seeds", *tasks, "all tasks"], rows=[], label_columns=3)
+    fewer = False
+    for improvement in chosen:
+        table.rule_before.add(len(table.rows))
+        label = _marked_label(improvement.result)
+        if len(improvement.tasks) < len(tasks):
+            label, fewer = label + FEWER_TASKS_MARK, True
+        n = len(improvement.paired_seeds)
+        for index, variant in enumerate(VARIANTS):
+            row = [label if index == 0 else "", VARIANT_SHORT[variant], str(n)]
+            per_task, overall = improvement.paired[variant]
+            cells = [*(per_task.get(t) for t in tasks), overall]
+            for column, (task, cell) in enumerate(zip([*tasks, "all tasks"], cells)):
+                row.append("—" if cell is None else
+                           f"{fmt_diff(cell.mean)} {fmt_interval(cell.ci.low, cell.ci.high)} · {cell.wins}/{cell.losses}")
+                if cell is not None and n >= MIN_SEEDS_FOR_BOLD and _excludes_zero_as_printed(cell.ci):
+                    table.bold.add((len(table.rows), 3 + column))
+                table.records.append({
+                    "domain": domain, "dataset": dataset, "transitions": transitions,
+                    "agent": arm_label(*improvement.result.arm), "baseline": arm_label(*baseline.arm),
+                    "variant": variant, "task": task, "seeds": " ".join(map(str, improvement.paired_seeds)),
+                    "difference": None if cell is None else cell.mean,
+                    "ci_low": None if cell is None else cell.ci.low, "ci_high": None if cell is None else cell.ci.high,
+                    "wins": None if cell is None else cell.wins, "losses": None if cell is None else cell.losses})
+            table.rows.append(row)
+    table.notes = [
+        f"Mean over the seeds both ran of (row's agent − {base_label}), one seed's two runs side by side; "
+        "'all tasks' pairs the per-seed means over tasks. After '·': seeds the agent scores above / below the "
+        "baseline (ties count in neither).",
+        "95% CIs: percentile bootstrap that resamples whole seeds (rliable has no paired statistic). Pairing "
+        "removes what a seed shares between two runs, e.g. its data subset with `dataset_subset`; where a seed "
+        "shares nothing it is no better than the unpaired means. Bold = the interval, as printed, excludes 0, "
+        f"with at least {MIN_SEEDS_FOR_BOLD} seeds.",
+        f"final = {VARIANT_LABELS['final']}; best = {VARIANT_LABELS['best']}.",
+    ]
+    if fewer:
+        table.notes.append(f"{FEWER_TASKS_MARK} evaluated on fewer of these tasks than the baseline ('—').")
+    if any(i.result.group.partial_included for i in chosen) or baseline.group.partial_included:
+        table.notes.append(f"{PARTIAL_MARK} includes partial runs (--include-partial).")
+    return table
+
+
+def _excludes_zero_as_printed(ci) -> bool:
+    """The interval excludes 0 at the one decimal it is printed with (not "[-39.3, -0.0]": a hair from 0)."""
+    return round(ci.low, 1) > 0 or round(ci.high, 1) < 0
 
 
 def _marked_label(result: GroupResult) -> str:
