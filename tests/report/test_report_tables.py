@@ -11,7 +11,7 @@ import pytest
 from fbperl.report.collect import load_runs
 from fbperl.report.groups import group_runs
 from fbperl.report.reference import ThesisLookup
-from fbperl.report.render import to_csv, to_latex, to_markdown
+from fbperl.report.render import fmt, fmt_diff, fmt_interval, to_csv, to_latex, to_markdown
 from fbperl.report.summary import summarise_groups, summary_records
 from fbperl.report.tables import dataset_average_table, per_dataset_table, statistics_table
 
@@ -201,3 +201,10 @@ def test_goal_success_is_the_final_success_rate_over_runs_and_goals_per_kind(tmp
     with open(tmp_path / "report" / "tables" / "goal_success.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert {(r["agent"], r["goals"], float(r["mean"])) for r in rows} >= {("fb", "goals from random starts", 50.0)}
+
+
+def test_numbers_that_round_to_zero_print_without_a_sign():
+    """-0.001 is 0.0 in a cell, an interval and a difference (not -0.0 or +0.0); real signs stay."""
+    assert (fmt(-0.001), fmt(-0.04, 2), fmt(-0.06)) == ("0.0", "-0.04", "-0.1")
+    assert fmt_interval(-0.0004, 0.0) == "[0.0, 0.0]" and fmt_interval(-39.3, -0.01) == "[-39.3, 0.0]"
+    assert (fmt_diff(-0.001), fmt_diff(0.04), fmt_diff(0.06), fmt_diff(-2.5)) == ("0.0", "0.0", "+0.1", "-2.5")

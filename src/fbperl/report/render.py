@@ -33,7 +33,12 @@ class Table:
 def fmt(value: float | None, digits: int = 1) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "—"
-    return f"{value:.{digits}f}"
+    return f"{_unsigned_zero(value, digits):.{digits}f}"
+
+
+def _unsigned_zero(value: float, digits: int) -> float:
+    """0.0 for a value that rounds to zero at ``digits`` decimals, so that -0.001 prints as 0.0, not -0.0."""
+    return 0.0 if round(value, digits) == 0 else value
 
 
 def fmt_mean_std(mean: float, std: float) -> str:
@@ -45,7 +50,10 @@ def fmt_interval(low: float, high: float, digits: int = 1) -> str:
 
 
 def fmt_diff(value: float | None) -> str:
-    return "—" if value is None else f"{value:+.1f}"
+    """A signed difference at one decimal; one that rounds to zero is 0.0, without a sign."""
+    if value is None:
+        return "—"
+    return "0.0" if round(value, 1) == 0 else f"{value:+.1f}"
 
 
 def to_markdown(table: Table, heading_level: int = 3) -> str:
