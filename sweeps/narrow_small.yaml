@@ -15,8 +15,8 @@
 # 0.01 (`whiten_breg001`) -- the three forms that were FB's level on the 100k data; and the regulariser
 # bootstrapped with O's in-sample value, under FB's target (`whiten_o_bdetach_breg001`) and under the thesis's
 # in-sample FB target (`insample_whiten_bdetach_breg001`).
-# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 and 8-12 of whiten_bdetach_breg001 at 30k: 125 runs.
-# What has run (at 30k: seeds 0-19 of fb and whiten_breg001, 0-4 and 5-12 of whiten_bdetach_breg001; at 10k:
+# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 and 8-16 of whiten_bdetach_breg001 at 30k: 129 runs.
+# What has run (at 30k: seeds 0-19 of fb and whiten_breg001, 0-16 of whiten_bdetach_breg001; at 10k:
 # seed 0), with results: docs/results/narrow_data_recipe.md (seventh to ninth sessions).
 name: narrow_small
 description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds (20 for fb and whiten_breg001 at 30k)
@@ -66,11 +66,11 @@ exclude:  # fb runs as it is only; fbperl-reg only with fb's networks
                           insample_whiten_bdetach_breg001]}
   - {agent: fbperl-reg, variant: base}
   # seeds 8-19 only for the 30k comparison of fb with the lead variant: the CIs of bimodal returns need them;
-  # the detached form up to seed 12 (ninth session: its 5-seed paired lead over fb)
+  # the detached form up to seed 16 (ninth session: its 5-seed paired lead over fb)
   - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19], size: 10000}
   - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19],
      variant: [whiten_bdetach_breg01, whiten_o_bdetach_breg001, insample_whiten_bdetach_breg001]}
-  - {seed: [13, 14, 15, 16, 17, 18, 19], variant: whiten_bdetach_breg001}
+  - {seed: [17, 18, 19], variant: whiten_bdetach_breg001}
 resources:
   cpus_per_run: 1
   max_retries: 1
