@@ -110,6 +110,13 @@ REG_VARIANTS = {
     # mean value 0.928, min 0.819; seed 0 (this test): max error 0.27, mean value 0.92, min 0.82. FB's tolerances.
     "fbtarget_whiten_breg001": ({"in_sample_target": False, "b_reg_bootstrap": "target_f", "b_reg_reward": "whitened",
                                  "b_reg_coef": 0.01, "b_reg_ridge": 0.0}, TOLERANCES["fb"]),
+    # The same detached from B (narrow_small's whiten_bdetach_breg001, the ninth session's paired lead). Measured
+    # (AMD VM, docs/results/tabular_reg_variants.py qloss_whiten_bdetach_breg001), seeds 0-2: max error 0.341,
+    # mean value 0.923 (sixth session); seed 0 (this test, ninth session): max error 0.32, mean value 0.91, min 0.86.
+    # FB's tolerances.
+    "fbtarget_whiten_bdetach_breg001": ({"in_sample_target": False, "b_reg_bootstrap": "target_f",
+                                         "b_reg_reward": "whitened", "b_reg_detach_reward": True, "b_reg_coef": 0.01,
+                                         "b_reg_ridge": 0.0}, TOLERANCES["fb"]),
 }
 
 
