@@ -259,19 +259,12 @@ def improvement_table(improvements: list[ImprovementResult], setting: tuple[str,
     chosen = sorted((i for i in improvements if i.result.key.setting == setting),
                     key=lambda i: arm_sort_key(i.result.arm))
     domain, dataset, transitions = setting
-    baseline = chosen[0].baseline
+    table, baseline, tasks = _baseline_table("improvement", chosen, "probability of improvement over {}", "n")
     base_label = _marked_label(baseline)
-    tasks = list(baseline.group.tasks)  # every agent's tasks are among them (improvements_over)
-    size_label = transitions_label(transitions)
-    table = Table(name=f"improvement_{domain}_{dataset}_{size_label}",
-                  title=f"{domain} · {dataset} · {size_label}: probability of improvement over {base_label}",
-                  columns=["Agent", "Scores", "n", *tasks, "all tasks"], rows=[], label_columns=3)
     fewer = False
     for improvement in chosen:
         table.rule_before.add(len(table.rows))
-        label = _marked_label(improvement.result)
-        if len(improvement.tasks) < len(tasks):
-            label, fewer = label + FEWER_TASKS_MARK, True
+        label, fewer = _row_label(improvement, tasks, fewer)
         n_x, n_y = len(improvement.result.group.runs), len(baseline.group.runs)
         for index, variant in enumerate(VARIANTS):
             row = [label if index == 0 else "", VARIANT_SHORT[variant], f"{n_x} vs {n_y}"]
@@ -312,19 +305,12 @@ def paired_table(improvements: list[ImprovementResult], setting: tuple[str, str,
     if not chosen:
         return None
     domain, dataset, transitions = setting
-    baseline = chosen[0].baseline
+    table, baseline, tasks = _baseline_table("paired", chosen, "difference from {}, paired by seed", "seeds")
     base_label = _marked_label(baseline)
-    tasks = list(baseline.group.tasks)
-    size_label = transitions_label(transitions)
-    table = Table(name=f"paired_{domain}_{dataset}_{size_label}",
-                  title=f"{domain} · {dataset} · {size_label}: difference from {base_label}, paired by seed",
-                  columns=["Agent", "Scores", "seeds", *tasks, "all tasks"], rows=[], label_columns=3)
     fewer = False
     for improvement in chosen:
         table.rule_before.add(len(table.rows))
-        label = _marked_label(improvement.result)
-        if len(improvement.tasks) < len(tasks):
-            label, fewer = label + FEWER_TASKS_MARK, True
+        label, fewer = _row_label(improvement, tasks, fewer)
         n = len(improvement.paired_seeds)
         for index, variant in enumerate(VARIANTS):
             row = [label if index == 0 else "", VARIANT_SHORT[variant], str(n)]
@@ -358,6 +344,28 @@ def paired_table(improvements: list[ImprovementResult], setting: tuple[str, str,
     if any(i.result.group.partial_included for i in chosen) or baseline.group.partial_included:
         table.notes.append(f"{PARTIAL_MARK} includes partial runs (--include-partial).")
     return table
+
+
+def _baseline_table(kind: str, chosen: list[ImprovementResult], title: str,
+                    count_column: str) -> tuple[Table, GroupResult, list[str]]:
+    """The empty table of one setting's comparisons with its baseline (``title`` formatted with the baseline's
+    label), the baseline and its tasks (every agent's tasks are among them, ``improvements_over``)."""
+    domain, dataset, transitions = chosen[0].result.key.setting
+    baseline = chosen[0].baseline
+    tasks = list(baseline.group.tasks)
+    size_label = transitions_label(transitions)
+    table = Table(name=f"{kind}_{domain}_{dataset}_{size_label}",
+                  title=f"{domain} · {dataset} · {size_label}: {title.format(_marked_label(baseline))}",
+                  columns=["Agent", "Scores", count_column, *tasks, "all tasks"], rows=[], label_columns=3)
+    return table, baseline, tasks
+
+
+def _row_label(improvement: ImprovementResult, tasks: list[str], fewer: bool) -> tuple[str, bool]:
+    """An agent's row label, marked when it evaluated fewer of the baseline's tasks; and whether any row is."""
+    label = _marked_label(improvement.result)
+    if len(improvement.tasks) < len(tasks):
+        return label + FEWER_TASKS_MARK, True
+    return label, fewer
 
 
 def _excludes_zero_as_printed(ci) -> bool:
