@@ -144,14 +144,16 @@ def improvements_over(
                 y = base_scores[variant][:, [base.group.tasks.index(t) for t in tasks]]
                 per_task, domain[variant] = improvement_probabilities(x, y, reps=reps, seed=next(draws))
                 task_probs[variant] = dict(zip(tasks, per_task))
-            seeds, paired = _paired_by_seed(result, base, tasks, reps, next(draws))
+            seeds, paired = _paired_by_seed(result, base, base_scores, tasks, reps, next(draws))
             found.append(ImprovementResult(result, base, tasks, task_probs, domain, seeds, paired))
     return found
 
 
-def _paired_by_seed(result: GroupResult, base: GroupResult, tasks: list[str], reps: int, seed: int):
-    """(shared seeds, {variant: (per task, over tasks)}) of the seed-paired difference; none when fewer than
-    ``MIN_PAIRED_SEEDS`` seeds are shared or a seed has two runs on one side (then nothing pairs them)."""
+def _paired_by_seed(result: GroupResult, base: GroupResult, base_scores: dict[str, np.ndarray], tasks: list[str],
+                    reps: int, seed: int):
+    """(shared seeds, {variant: (per task, over tasks)}) of the seed-paired difference, ``base_scores`` the
+    baseline's score matrix per variant; none when fewer than ``MIN_PAIRED_SEEDS`` seeds are shared or a seed has
+    two runs on one side (then nothing pairs them)."""
     x_seeds, y_seeds = result.group.seeds, base.group.seeds
     shared = sorted(set(x_seeds) & set(y_seeds))
     if len(shared) < MIN_PAIRED_SEEDS or len(set(x_seeds)) < len(x_seeds) or len(set(y_seeds)) < len(y_seeds):
@@ -161,7 +163,7 @@ def _paired_by_seed(result: GroupResult, base: GroupResult, tasks: list[str], re
     paired = {}
     for offset, variant in enumerate(VARIANTS):
         x = result.group.score_matrix(variant)[np.ix_(x_rows, x_cols)]
-        y = base.group.score_matrix(variant)[np.ix_(y_rows, y_cols)]
+        y = base_scores[variant][np.ix_(y_rows, y_cols)]
         per_task, overall = paired_differences(x, y, reps=reps, seed=seed + offset)
         paired[variant] = (dict(zip(tasks, per_task)), overall)
     return shared, paired
