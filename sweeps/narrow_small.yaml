@@ -15,7 +15,15 @@
 # 0.01 (`whiten_breg001`) -- the three forms that were FB's level on the 100k data; and the regulariser
 # bootstrapped with O's in-sample value, under FB's target (`whiten_o_bdetach_breg001`) and under the thesis's
 # in-sample FB target (`insample_whiten_bdetach_breg001`).
-# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 and 8-16 of whiten_bdetach_breg001 at 30k: 129 runs.
+# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 and 8-16 of whiten_bdetach_breg001 at 30k, plus the
+# pre-registered test, seeds 20-31 of fb and whiten_bdetach_breg001 at 30k: 153 runs.
+#
+# Pre-registration (tenth session, written and committed before any of seeds 20-31 ran): the one statistic is the
+# paired difference whiten_bdetach_breg001 - fb in the final score over all four reach tasks, averaged over seeds
+# 20-31 (the `paired_*` table of `fbperl report --baseline fb` over those runs alone), with its 95 % bootstrap CI
+# over seeds. The ninth session's lead (+79.0 [33.6, 125.4] on seeds 0-16) is confirmed if that CI's lower end is
+# above 0, and not confirmed otherwise. Everything else on seeds 20-31 (per task, unpaired, best of training,
+# update 8000) is reported as secondary.
 # What has run (at 30k: seeds 0-19 of fb and whiten_breg001, 0-16 of whiten_bdetach_breg001; at 10k:
 # seed 0), with results: docs/results/narrow_data_recipe.md (seventh to ninth sessions).
 name: narrow_small
@@ -27,7 +35,8 @@ datasets:
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
 sizes: [10000, 30000]
-seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+        20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31]
 overrides:
   net: demo
   batch_size: 256
@@ -71,6 +80,10 @@ exclude:  # fb runs as it is only; fbperl-reg only with fb's networks
   - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19],
      variant: [whiten_bdetach_breg01, whiten_o_bdetach_breg001, insample_whiten_bdetach_breg001]}
   - {seed: [17, 18, 19], variant: whiten_bdetach_breg001}
+  # seeds 20-31: the pre-registered test (tenth session) of the detached form against fb at 30k -- these two only
+  - {seed: [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31], size: 10000}
+  - {seed: [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31],
+     variant: [whiten_bdetach_breg01, whiten_breg001, whiten_o_bdetach_breg001, insample_whiten_bdetach_breg001]}
 resources:
   cpus_per_run: 1
   max_retries: 1
