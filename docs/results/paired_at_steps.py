@@ -18,6 +18,7 @@ from collections import defaultdict
 import numpy as np
 
 from fbperl.report.collect import Run, load_runs, transitions_label
+from fbperl.report.reference import TASK_ORDER
 from fbperl.report.render import fmt, fmt_diff
 from fbperl.report.stats import paired_differences
 from fbperl.rundir import is_goal_task
@@ -61,8 +62,10 @@ def main() -> None:
         seeds = sorted(set(base) & set(mine))
         if len(seeds) < 2:
             continue
-        tasks = sorted({t for run in base.values() for t in run.scores if not is_goal_task(t)})
         domain, dataset, transitions, net = setting
+        found = {t for run in base.values() for t in run.scores if not is_goal_task(t)}
+        preferred = TASK_ORDER.get(domain, [])  # the thesis's order, then the rest by name
+        tasks = [t for t in preferred if t in found] + sorted(found - set(preferred))
         print(f"{domain} / {dataset} / {transitions_label(transitions)}, net={net}: {args.agent} - {args.baseline}, "
               f"paired over {len(seeds)} seeds ({seeds[0]}-{seeds[-1]}), 95% CIs over seeds\n")
         print("| agent step : baseline step | " + " | ".join(tasks) + " | all tasks (won / lost) | means |")

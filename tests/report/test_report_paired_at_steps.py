@@ -40,6 +40,7 @@ def test_each_side_is_read_at_its_own_step(tmp_path):
     assert "| +20.0 [20.0, 20.0] (3 / 0) | 130.0 vs 110.0 |" in rows["16000 : 8000"]
     assert "| -20.0 [-20.0, -20.0] (0 / 3) | 90.0 vs 110.0 |" in rows["8000 : 8000"]
     assert "paired over 3 seeds (0-2)" in out.stdout
+    assert "| reach_top_left | reach_top_right | reach_bottom_left | reach_bottom_right |" in out.stdout  # thesis order
 
 
 def test_a_step_a_run_did_not_evaluate_is_an_error(tmp_path):
