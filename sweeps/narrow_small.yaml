@@ -15,8 +15,8 @@
 # 0.01 (`whiten_breg001`) -- the three forms that were FB's level on the 100k data; and the regulariser
 # bootstrapped with O's in-sample value, under FB's target (`whiten_o_bdetach_breg001`) and under the thesis's
 # in-sample FB target (`insample_whiten_bdetach_breg001`).
-# 8 seeds, 2 sizes, plus seeds 8-19 of fb, whiten_breg001 and whiten_bdetach_breg001 at 30k, plus the
-# pre-registered test, seeds 20-31 of fb and whiten_bdetach_breg001 at 30k: 156 runs.
+# 8 seeds, 2 sizes, plus seeds 8-19 of fb and whiten_breg001 and 8-16 of whiten_bdetach_breg001 at 30k, plus the
+# pre-registered test, seeds 20-31 of fb and whiten_bdetach_breg001 at 30k: 153 runs.
 #
 # Pre-registration (tenth session, written and committed before any of seeds 20-31 ran): the one statistic is the
 # paired difference whiten_bdetach_breg001 - fb in the final score over all four reach tasks, averaged over seeds
@@ -74,11 +74,12 @@ exclude:  # fb runs as it is only; fbperl-reg only with fb's networks
   - {agent: fb, variant: [whiten_bdetach_breg001, whiten_bdetach_breg01, whiten_breg001, whiten_o_bdetach_breg001,
                           insample_whiten_bdetach_breg001]}
   - {agent: fbperl-reg, variant: base}
-  # seeds 8-19 only for the 30k comparison of fb with the lead variants: the CIs of bimodal returns need them
-  # (the detached form from the ninth session on: its 5-seed paired lead over fb)
+  # seeds 8-19 only for the 30k comparison of fb with the lead variant: the CIs of bimodal returns need them;
+  # the detached form up to seed 16 (ninth session: its 5-seed paired lead over fb)
   - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19], size: 10000}
   - {seed: [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19],
      variant: [whiten_bdetach_breg01, whiten_o_bdetach_breg001, insample_whiten_bdetach_breg001]}
+  - {seed: [17, 18, 19], variant: whiten_bdetach_breg001}
   # seeds 20-31: the pre-registered test (tenth session) of the detached form against fb at 30k -- these two only
   - {seed: [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31], size: 10000}
   - {seed: [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31],

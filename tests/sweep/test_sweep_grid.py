@@ -277,11 +277,11 @@ def test_narrow_small_sweep_trains_on_subsets_and_differs_from_fb_by_the_regular
     sweep = load_sweep(REPO / "sweeps" / "narrow_small.yaml")
     assert sweep.sizes == [10000, 30000] and [e.collect["options"] for e in sweep.datasets] == [{"hold": 20, "noise": 1.0}]
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert len(specs) == 96 + 3 * 12 + 2 * 12 and {s.variant for s in specs if s.agent == "fb"} == {"base"}
+    assert len(specs) == 96 + 2 * 12 + 9 + 2 * 12 and {s.variant for s in specs if s.agent == "fb"} == {"base"}
     assert {(s.variant, s.size) for s in specs if s.seed >= 8} == \
         {("base", 30000), ("whiten_breg001", 30000), ("whiten_bdetach_breg001", 30000)}
     detached_seeds = {s.seed for s in specs if s.variant == "whiten_bdetach_breg001"}
-    assert detached_seeds == set(range(32))
+    assert detached_seeds == set(range(17)) | set(range(20, 32))
     # the pre-registered test: seeds 20-31 of fb and the detached form at 30k, and nothing else
     assert sorted((s.variant, s.size, s.seed) for s in specs if s.seed >= 20) == \
         sorted((v, 30000, seed) for v in ("base", "whiten_bdetach_breg001") for seed in range(20, 32))
