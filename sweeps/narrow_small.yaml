@@ -24,8 +24,9 @@
 # over seeds. The ninth session's lead (+79.0 [33.6, 125.4] on seeds 0-16) is confirmed if that CI's lower end is
 # above 0, and not confirmed otherwise. Everything else on seeds 20-31 (per task, unpaired, best of training,
 # update 8000) is reported as secondary.
-# What has run (at 30k: seeds 0-19 of fb and whiten_breg001, 0-16 of whiten_bdetach_breg001; at 10k:
-# seed 0), with results: docs/results/narrow_data_recipe.md (seventh to ninth sessions).
+# What has run (at 30k: seeds 0-31 of fb, 0-19 of whiten_breg001, 0-16 and 20-31 of whiten_bdetach_breg001; at
+# 10k: seed 0), with results: docs/results/narrow_data_recipe.md (seventh to tenth sessions; the pre-registered
+# test's report is docs/results/narrow_small_prereg/).
 name: narrow_small
 description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds (20 for fb and whiten_breg001 at 30k)
 agents: [fb, fbperl-reg]
