@@ -17,6 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from fbperl.errors import FbperlError
 from fbperl.report.collect import Run, load_runs, transitions_label
 from fbperl.report.reference import TASK_ORDER
 from fbperl.report.render import fmt, fmt_diff
@@ -35,6 +36,17 @@ def score_matrix(runs: list[Run], tasks: list[str], step: int) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def seed_ranges(seeds: list[int]) -> str:
+    """[0, 1, 2, 5, 7, 8] -> '0-2, 5, 7-8'."""
+    spans: list[list[int]] = []
+    for seed in sorted(seeds):
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in spans)
+
+
 def parse_steps(text: str) -> tuple[int, int]:
     agent, sep, baseline = text.partition(":")
     if not sep or not agent.isdigit() or not baseline.isdigit():
@@ -51,10 +63,19 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications (default 2000)")
     args = parser.parse_args()
 
+    try:
+        runs = load_runs(args.runs)
+    except FbperlError as error:
+        raise SystemExit(f"error: {error}") from None
     by_arm: dict[tuple, dict[int, Run]] = defaultdict(dict)  # ((domain, dataset, size, net), agent) -> seed -> run
-    for run in load_runs(args.runs):
-        if run.status == "finished" and run.key.agent in (args.baseline, args.agent):
-            by_arm[(*run.key.setting, run.key.net), run.key.agent][run.seed] = run
+    for run in runs:
+        if run.status != "finished" or run.key.agent not in (args.baseline, args.agent):
+            continue
+        arm = by_arm[(*run.key.setting, run.key.net), run.key.agent]
+        if run.seed in arm:  # two runs of one seed would make the pairing ambiguous
+            raise SystemExit(f"error: two finished runs of {run.key.agent} at seed {run.seed}: {arm[run.seed].path} "
+                             f"and {run.path}")
+        arm[run.seed] = run
     settings = sorted({setting for setting, _ in by_arm})
     printed = 0
     for setting in settings:
@@ -67,7 +88,7 @@ def main() -> None:
         preferred = TASK_ORDER.get(domain, [])  # the thesis's order, then the rest by name
         tasks = [t for t in preferred if t in found] + sorted(found - set(preferred))
         print(f"{domain} / {dataset} / {transitions_label(transitions)}, net={net}: {args.agent} - {args.baseline}, "
-              f"paired over {len(seeds)} seeds ({seeds[0]}-{seeds[-1]}), 95% CIs over seeds\n")
+              f"paired over {len(seeds)} seeds ({seed_ranges(seeds)}), 95% CIs over seeds\n")
         print("| agent step : baseline step | " + " | ".join(tasks) + " | all tasks (won / lost) | means |")
         print("|---|" + "---:|" * (len(tasks) + 2))
         for agent_step, baseline_step in args.steps:

@@ -58,3 +58,23 @@ def test_fewer_than_two_shared_seeds_is_an_error(tmp_path):
 def test_a_malformed_step_pair_is_a_usage_error(tmp_path):
     out = _run(str(_runs(tmp_path)), "--baseline", "fb:base", "--agent", "fbperl-reg:v", "--steps", "16000")
     assert out.returncode == 2 and "expected AGENT_STEP:BASELINE_STEP" in out.stderr
+
+
+def test_shared_seeds_are_printed_as_ranges(tmp_path):
+    out = _run(str(_runs(tmp_path, seeds=(0, 1, 2, 5, 7, 8))), "--baseline", "fb:base", "--agent", "fbperl-reg:v")
+    assert out.returncode == 0, out.stderr
+    assert "paired over 6 seeds (0-2, 5, 7-8)" in out.stdout
+
+
+def test_two_runs_of_one_seed_are_an_error_not_a_silent_choice(tmp_path):
+    _runs(tmp_path / "a")
+    write_run(tmp_path / "b", "fb/seed1", agent="fb:base", domain=MAZE, seed=1, steps=(8000, 16000))
+    out = _run(str(tmp_path), "--baseline", "fb:base", "--agent", "fbperl-reg:v")
+    assert out.returncode != 0 and "two finished runs of fb:base at seed 1:" in out.stderr
+
+
+def test_an_unreadable_run_is_a_one_line_error(tmp_path):
+    root = _runs(tmp_path)
+    (root / "fb" / "seed0" / "run.json").write_text("{not json")
+    out = _run(str(root), "--baseline", "fb:base", "--agent", "fbperl-reg:v")
+    assert out.returncode != 0 and out.stderr.startswith("error: ") and "Traceback" not in out.stderr
