@@ -28,7 +28,7 @@
 # 10k: seed 0), with results: docs/results/narrow_data_recipe.md (seventh to tenth sessions; the pre-registered
 # test's report is docs/results/narrow_small_prereg/).
 name: narrow_small
-description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds (20 for fb and whiten_breg001 at 30k)
+description: regulariser study on small subsets (10k, 30k) of the noise-1.0 waypoint maze data - fb against fbperl-reg whitened regulariser, 8 seeds (at 30k 32 for fb, 20 for whiten_breg001, 29 for whiten_bdetach_breg001 with the pre-registered seeds 20-31)
 agents: [fb, fbperl-reg]
 domains: [point_mass_maze]
 datasets:
