@@ -102,7 +102,7 @@ def test_random_collector_holds_each_draw_for_hold_steps(tmp_path):
                    options={"hold": 25}, progress=False, start="anywhere")
     data = Dataset.open(path)
     actions, episode = np.asarray(data.action), np.asarray(data.episode)
-    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.0}
+    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.0, "scale": 1.0}
     for e in np.unique(episode):
         rows = actions[episode == e]
         assert len(rows) == 200
@@ -129,7 +129,7 @@ def test_random_collector_rest_holds_the_zero_action_and_the_mass_slows_down(tmp
     path = collect("point_mass_maze", "random", 4000, tmp_path / "rest", seed=0, episode_length=1000,
                    options={"hold": 25, "rest": 0.5}, progress=False, start="anywhere")
     data = Dataset.open(path)
-    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.5}
+    assert data.meta["collection"]["config"] == {"hold": 25, "rest": 0.5, "scale": 1.0}
     blocks = np.asarray(data.action).reshape(-1, 25, 2)
     assert np.all(blocks == blocks[:, :1]), "a rest is held like any draw"
     resting = np.all(blocks[:, 0] == 0, axis=1)
@@ -143,6 +143,27 @@ def test_random_collector_rest_holds_the_zero_action_and_the_mass_slows_down(tmp
                          ({"rest": 0.2}, "rest needs hold > 1")):
         with pytest.raises(ConfigError, match=message):
             make_explorer("random", "point_mass_maze", 0, bad)
+
+
+def test_random_collector_scale_shrinks_the_action_box_and_keeps_the_stream(tmp_path):
+    from fbperl.data import Dataset
+    from fbperl.data.collect import make_explorer
+    from fbperl.errors import ConfigError
+
+    full = Dataset.open(collect("point_mass_maze", "random", 500, tmp_path / "full", seed=2, episode_length=250,
+                                options={"hold": 25}, progress=False, start="anywhere"))
+    half = Dataset.open(collect("point_mass_maze", "random", 500, tmp_path / "half", seed=2, episode_length=250,
+                                options={"hold": 25, "scale": 0.5}, progress=False, start="anywhere"))
+    assert half.meta["collection"]["config"] == {"hold": 25, "rest": 0.0, "scale": 0.5}
+    # the same draws, halved: the scaled data is the full box's stream shrunk, draw for draw
+    np.testing.assert_allclose(np.asarray(half.action), 0.5 * np.asarray(full.action), rtol=1e-6)
+    assert np.abs(np.asarray(half.action)).max() <= 0.5 < np.abs(np.asarray(full.action)).max()
+    iid = Dataset.open(collect("point_mass_maze", "random", 200, tmp_path / "iid", seed=1,
+                               options={"scale": 0.25}, progress=False))
+    assert 0.2 < np.abs(np.asarray(iid.action)).max() <= 0.25
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(ConfigError, match=f"scale={bad}: must be in \\(0, 1\\]"):
+            make_explorer("random", "point_mass_maze", 0, {"scale": bad})
 
 
 def test_held_random_actions_move_the_maze_mass_farther(tmp_path):

@@ -172,7 +172,10 @@ def test_held_random_action_data_is_its_own_dataset_group(make_run, tmp_path):
     import json
 
     for seed, (name, config) in enumerate((("iid", {"hold": 1}), ("held", {"hold": 25}),
-                                           ("held0", {"hold": 25, "rest": 0.0}), ("rests", {"hold": 25, "rest": 0.2}))):
+                                           ("held0", {"hold": 25, "rest": 0.0, "scale": 1.0}),
+                                           ("rests", {"hold": 25, "rest": 0.2}),
+                                           ("scaled", {"hold": 25, "rest": 0.0, "scale": 0.5}),
+                                           ("iid_scaled", {"hold": 1, "scale": 0.25}))):
         data = tmp_path / f"data-{name}"
         data.mkdir()
         (data / "meta.json").write_text(json.dumps({"collector": "random", "collection": {"config": config}}))
@@ -180,9 +183,11 @@ def test_held_random_action_data_is_its_own_dataset_group(make_run, tmp_path):
         info = json.loads((run / "run.json").read_text())
         (run / "run.json").write_text(json.dumps({**info, "dataset": f"maze-{name}", "dataset_path": str(data)}))
     groups, _ = group_runs(load_runs([tmp_path / "runs"]))
-    # rest=0 (newer datasets record it) is the same data as before the option; rests are other data
-    assert sorted((g.key.dataset, len(g.runs)) for g in groups) == [("random", 1), ("random-hold25", 2),
-                                                                     ("random-hold25-rest0.2", 1)]
+    # rest=0 and scale=1 (newer datasets record them) are the same data as before the options; rests and
+    # scaled draws are other data
+    assert sorted((g.key.dataset, len(g.runs)) for g in groups) == [
+        ("random", 1), ("random-hold25", 2), ("random-hold25-rest0.2", 1), ("random-hold25-scale0.5", 1),
+        ("random-scale0.25", 1)]
 
 
 def test_seeds_on_different_cpus_are_flagged_and_every_machine_is_listed(make_run, tmp_path):

@@ -233,8 +233,10 @@ def _dataset_collector(info: dict[str, Any]) -> str | None:
             data = json.loads(meta.read_text())
             options = (data.get("collection") or {}).get("config") or {}
             hold, rest = int(options.get("hold", 1)), float(options.get("rest", 0.0))
-            if data.get("collector") == "random" and hold > 1:  # held actions (and rests) are other data
-                return f"random-hold{hold}" + (f"-rest{rest:g}" if rest > 0 else "")
+            scale = float(options.get("scale", 1.0))
+            if data.get("collector") == "random" and (hold > 1 or scale < 1):  # held, rests, scaled: other data
+                return ("random" + (f"-hold{hold}" if hold > 1 else "") + (f"-rest{rest:g}" if rest > 0 else "")
+                        + (f"-scale{scale:g}" if scale < 1 else ""))
             candidates.append(data.get("collector"))
         except (OSError, ValueError, AttributeError, TypeError):
             pass  # the dataset may live elsewhere; the name is still a hint

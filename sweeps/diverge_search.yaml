@@ -1,0 +1,55 @@
+# The regulariser issue's eleventh-session search for a setting where `fb`'s values diverge (one seed each, a
+# diagnostic, not a learning result). No dataset built so far makes fb diverge (docs/results/narrow_data_recipe.md,
+# ninth and tenth sessions), so the regulariser has never been tested as the stabiliser the thesis builds it as.
+# Three ways in:
+#   - the SPEC defaults at net=small on 10 whole episodes of the start-room RND data (spec_small);
+#   - net=thesis, the widest networks, on 10 episodes of the noise-1.0 waypoint data (spec_thesis, 3000 updates:
+#     about 1.5 updates/s on one thread);
+#   - narrow *actions* by construction: uniform random actions held 25 steps but drawn from [-0.5, 0.5]^2 or
+#     [-0.25, 0.25]^2 (the random collector's `scale`), from anywhere in the maze, so every room is in the data and
+#     the greedy actor's saturated +-1 actions are not; trained with the learning issue's recipe (recipe), where fb
+#     reaches 827 on top-left on the same data with the whole box (sweeps/cpu_study.yaml), and with the SPEC
+#     defaults at net=small (spec_small).
+# The signal is max |F.z| (`fz_abs_max` in metrics.csv, the report's stability figure) and the blow-up warning.
+#
+#   fbperl sweep sweeps/diverge_search.yaml --local --max-concurrent 2 --out runs/diverge_search
+#   fbperl report runs/diverge_search --out runs/diverge_search/report
+name: diverge_search
+description: pilot - a setting where fb's values diverge - SPEC defaults at net=small on 10k start-room RND, net=thesis on 10k waypoint data, and the recipe on held random actions from a shrunk box (scale 0.5 / 0.25)
+agents: [fb]
+domains: [point_mass_maze]
+datasets:
+  rnd_start:  # the same data as sweeps/narrow_diverge.yaml's
+    path: "{sweep_dir}/data/{domain}-rnd-start-100k"
+    collect: {algo: rnd, transitions: 100000, seed: 0}
+  waypoint_hold20_noise1:  # the same data as sweeps/narrow_small.yaml's
+    path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
+    collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
+  random_hold25_scale05:
+    path: "{sweep_dir}/data/{domain}-random-hold25-scale0.5-anywhere-100k-seed0"
+    collect: {algo: random, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 25, scale: 0.5}}
+  random_hold25_scale025:
+    path: "{sweep_dir}/data/{domain}-random-hold25-scale0.25-anywhere-100k-seed0"
+    collect: {algo: random, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 25, scale: 0.25}}
+sizes: [10000, full]
+seeds: [0]
+overrides:
+  log_every: 500
+  eval_episodes: 6
+  z_inference_states: 10000
+  device: cpu
+variants:
+  spec_small: {net: small, batch_size: 512, steps: 10000, checkpoint_every: 2500, eval_every: 5000}
+  spec_thesis: {net: thesis, batch_size: 512, steps: 3000, checkpoint_every: 1000, eval_every: 3000}
+  recipe: {net: demo, batch_size: 256, lr_scheduler: none, f_dropout: 0.0, obs_norm: true, b_input: goal, f_tiles: 12,
+           q_heads: 1, polyak: 0.01, lr_actor: 1.0e-3, transition_steps: 20, discount: 0.97, acting_average_from: 8000,
+           steps: 16000, checkpoint_every: 4000, eval_every: 8000}
+exclude:
+  - {size: full, dataset: [rnd_start, waypoint_hold20_noise1]}  # the small-data ways in: 10 episodes
+  - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025]}  # the narrow-action one: all 100k
+  - {variant: spec_small, dataset: waypoint_hold20_noise1}  # sweeps/small_diverge_pilot.yaml ran it
+  - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025]}
+  - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1]}
+resources:
+  cpus_per_run: 1
+  max_retries: 1
