@@ -315,3 +315,26 @@ def test_narrow_diverge_sweep_is_the_issues_setting_and_differs_from_fb_by_the_r
         assert differing_keys(fb, config) - {"label"} <= regulariser, variant
     annealed = configs["fbperl-reg", "whiten_breg01_anneal"]["agent"]
     assert (annealed["b_reg_coef"], annealed["b_reg_anneal_from"], annealed["b_reg_anneal_steps"]) == (0.1, 2500, 5000)
+
+
+def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_the_shipped_one(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "diverge_search.yaml")
+    scaled = {e.name: e.collect["options"] for e in sweep.datasets if e.collect["algo"] == "random"}
+    assert scaled == {"random_hold25_scale05": {"hold": 25, "scale": 0.5},
+                      "random_hold25_scale025": {"hold": 25, "scale": 0.25}}
+    specs = expand(sweep, tmp_path, data_root=tmp_path)
+    assert sorted((s.dataset, s.size, s.variant) for s in specs) == [
+        ("random_hold25_scale025", 0, "recipe"), ("random_hold25_scale025", 0, "spec_small"),
+        ("random_hold25_scale05", 0, "recipe"), ("random_hold25_scale05", 0, "spec_small"),  # 0: all of it
+        ("rnd_start", 10_000, "spec_small"), ("waypoint_hold20_noise1", 10_000, "spec_thesis")]
+    configs = resolved_configs(specs, lambda s: True)
+    recipe = yaml.safe_load((REPO / "src" / "fbperl" / "configs" / "maze-cpu-tiles.yaml").read_text())
+    tiles = dataclasses.asdict(resolve_config("fb", overrides=[f"{k}={v}" for k, v in recipe.items()],
+                                              domain="point_mass_maze"))
+    shipped = configs["fb", "recipe"]
+    assert (shipped["agent"], shipped["arch"], shipped["net"]) == (tiles["agent"], tiles["arch"], "demo")
+    assert shipped["train"]["steps"] == 16_000
+    spec = configs["fb", "spec_small"]
+    assert (spec["net"], spec["agent"]["batch_size"], spec["agent"]["transition_steps"], spec["arch"]["obs_norm"],
+            spec["arch"]["b_input"]) == ("small", 512, 1, False, "observation")  # the SPEC defaults at net=small
+    assert configs["fb", "spec_thesis"]["net"] == "thesis"
