@@ -10,13 +10,17 @@
 #     the greedy actor's saturated +-1 actions are not; trained with the learning issue's recipe (recipe), where fb
 #     reaches 827 on top-left on the same data with the whole box (sweeps/cpu_study.yaml), and with the SPEC
 #     defaults at net=small (spec_small).
+# Then, since |F.z| grows by ~130 per 1000 updates on the first of these without levelling off, the same run for
+# 50 000 updates (spec_small_50k), beside fbperl-reg with fb's networks and the whitened regulariser at 0.01
+# (narrow_diverge.yaml's whiten_breg001, key for key): does fb diverge at five times the budget, and does the
+# regulariser keep it bounded?
 # The signal is max |F.z| (`fz_abs_max` in metrics.csv, the report's stability figure) and the blow-up warning.
 #
 #   fbperl sweep sweeps/diverge_search.yaml --local --max-concurrent 2 --out runs/diverge_search
 #   fbperl report runs/diverge_search --out runs/diverge_search/report
 name: diverge_search
-description: pilot - a setting where fb's values diverge - SPEC defaults at net=small on 10k start-room RND, net=thesis on 10k waypoint data, and the recipe on held random actions from a shrunk box (scale 0.5 / 0.25)
-agents: [fb]
+description: pilot - a setting where fb's values diverge - SPEC defaults at net=small on 10k start-room RND (10k and 50k updates, the latter beside the whitened regulariser), net=thesis on 10k waypoint data, and the recipe on held random actions from a shrunk box (scale 0.5 / 0.25)
+agents: [fb, fbperl-reg]
 domains: [point_mass_maze]
 datasets:
   rnd_start:  # the same data as sweeps/narrow_diverge.yaml's
@@ -40,6 +44,11 @@ overrides:
   device: cpu
 variants:
   spec_small: {net: small, batch_size: 512, steps: 10000, checkpoint_every: 2500, eval_every: 5000}
+  spec_small_50k: &long {net: small, batch_size: 512, steps: 50000, checkpoint_every: 2500, eval_every: 10000}
+  spec_small_50k_whiten_breg001: {<<: *long, f_arch: mlp, b_arch: mlp, f_hidden_dim: 256, b_hidden_dim: 112,
+                                  f_layers: 1, optimizer: adam, lr_scheduler: none, weight_init: false, q_heads: 2,
+                                  in_sample_target: false, b_reg_bootstrap: target_f, b_reg_reward: whitened,
+                                  b_reg_coef: 0.01}
   spec_thesis: {net: thesis, batch_size: 512, steps: 3000, checkpoint_every: 1000, eval_every: 3000}
   recipe: {net: demo, batch_size: 256, lr_scheduler: none, f_dropout: 0.0, obs_norm: true, b_input: goal, f_tiles: 12,
            q_heads: 1, polyak: 0.01, lr_actor: 1.0e-3, transition_steps: 20, discount: 0.97, acting_average_from: 8000,
@@ -48,6 +57,10 @@ exclude:
   - {size: full, dataset: [rnd_start, waypoint_hold20_noise1]}  # the small-data ways in: 10 episodes
   - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025]}  # the narrow-action one: all 100k
   - {variant: spec_small, dataset: waypoint_hold20_noise1}  # sweeps/small_diverge_pilot.yaml ran it
+  - {agent: fbperl-reg, variant: [spec_small, spec_small_50k, spec_thesis, recipe]}
+  - {agent: fb, variant: spec_small_50k_whiten_breg001}
+  - {variant: [spec_small_50k, spec_small_50k_whiten_breg001],
+     dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025]}
   - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025]}
   - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1]}
 resources:

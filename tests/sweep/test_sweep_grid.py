@@ -323,11 +323,23 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
     assert scaled == {"random_hold25_scale05": {"hold": 25, "scale": 0.5},
                       "random_hold25_scale025": {"hold": 25, "scale": 0.25}}
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert sorted((s.dataset, s.size, s.variant) for s in specs) == [
-        ("random_hold25_scale025", 0, "recipe"), ("random_hold25_scale025", 0, "spec_small"),
-        ("random_hold25_scale05", 0, "recipe"), ("random_hold25_scale05", 0, "spec_small"),  # 0: all of it
-        ("rnd_start", 10_000, "spec_small"), ("waypoint_hold20_noise1", 10_000, "spec_thesis")]
+    assert sorted((s.agent, s.dataset, s.size, s.variant) for s in specs) == [
+        ("fb", "random_hold25_scale025", 0, "recipe"), ("fb", "random_hold25_scale025", 0, "spec_small"),
+        ("fb", "random_hold25_scale05", 0, "recipe"), ("fb", "random_hold25_scale05", 0, "spec_small"),  # 0: all
+        ("fb", "rnd_start", 10_000, "spec_small"), ("fb", "rnd_start", 10_000, "spec_small_50k"),
+        ("fb", "waypoint_hold20_noise1", 10_000, "spec_thesis"),
+        ("fbperl-reg", "rnd_start", 10_000, "spec_small_50k_whiten_breg001")]
     configs = resolved_configs(specs, lambda s: True)
+    # the long pair differs by O and the regulariser's keys alone, and is narrow_diverge.yaml's whiten_breg001
+    long_fb, long_reg = configs["fb", "spec_small_50k"], configs["fbperl-reg", "spec_small_50k_whiten_breg001"]
+    assert long_fb["train"]["steps"] == 50_000
+    assert differing_keys(long_fb, long_reg) == {"o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap",
+                                                  "b_reg_reward", "label"}
+    diverge = expand(load_sweep(REPO / "sweeps" / "narrow_diverge.yaml"), tmp_path / "nd", data_root=tmp_path)
+    (reference,) = [s for s in diverge if s.variant == "whiten_breg001" and s.seed == 0]
+    reference = dataclasses.asdict(resolve_config(reference.agent, overrides=reference.config_overrides(),
+                                                  domain=reference.domain))
+    assert differing_keys(reference, long_reg) <= {"label", "steps", "eval_every", "log_every", "dataset_subset"}
     recipe = yaml.safe_load((REPO / "src" / "fbperl" / "configs" / "maze-cpu-tiles.yaml").read_text())
     tiles = dataclasses.asdict(resolve_config("fb", overrides=[f"{k}={v}" for k, v in recipe.items()],
                                               domain="point_mass_maze"))
