@@ -350,3 +350,15 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
     assert (spec["net"], spec["agent"]["batch_size"], spec["agent"]["transition_steps"], spec["arch"]["obs_norm"],
             spec["arch"]["b_input"]) == ("small", 512, 1, False, "observation")  # the SPEC defaults at net=small
     assert configs["fb", "spec_thesis"]["net"] == "thesis"
+
+
+def test_diverge_search_walker_is_narrow_walkers_pair_on_shrunk_box_data(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "diverge_search_walker.yaml")
+    assert [e.collect for e in sweep.datasets] == [{"algo": "random", "transitions": 100000, "seed": 0,
+                                                    "options": {"scale": 0.25}}]
+    configs = resolved_configs(expand(sweep, tmp_path, data_root=tmp_path), lambda s: True)
+    assert set(configs) == {("fb", "base"), ("fbperl-reg", "mlp_qloss_whiten_breg001")}
+    walker = expand(load_sweep(REPO / "sweeps" / "narrow_walker.yaml"), tmp_path / "nw", data_root=tmp_path)
+    reference = resolved_configs(walker, lambda s: s.seed == 0)
+    for key in configs:  # the same two agents as narrow_walker.yaml's, on other data
+        assert differing_keys(reference[key], configs[key]) == set(), key
