@@ -14,6 +14,8 @@
 # 50 000 updates (spec_small_50k), beside fbperl-reg with fb's networks and the whitened regulariser at 0.01
 # (narrow_diverge.yaml's whiten_breg001, key for key): does fb diverge at five times the budget, and does the
 # regulariser keep it bounded?
+# And the issue's own first table on RND data collected with seed 2, the first RND seed found with states in the
+# bottom-right room (the issue's dataset had 2 % there; seed 0 has none): spec_small on all 100k transitions.
 # The signal is max |F.z| (`fz_abs_max` in metrics.csv, the report's stability figure) and the blow-up warning.
 #
 #   fbperl sweep sweeps/diverge_search.yaml --local --max-concurrent 2 --out runs/diverge_search
@@ -26,6 +28,10 @@ datasets:
   rnd_start:  # the same data as sweeps/narrow_diverge.yaml's
     path: "{sweep_dir}/data/{domain}-rnd-start-100k"
     collect: {algo: rnd, transitions: 100000, seed: 0}
+  rnd_start_seed2:  # the same collection with seed 2: 66 / 3 / 30 / 0.5 % of states TL / TR / BL / BR
+    # (seed 0: 84 / 11 / 5 / 0)
+    path: "{sweep_dir}/data/{domain}-rnd-start-100k-seed2"
+    collect: {algo: rnd, transitions: 100000, seed: 2}
   waypoint_hold20_noise1:  # the same data as sweeps/narrow_small.yaml's
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
@@ -55,14 +61,14 @@ variants:
            steps: 16000, checkpoint_every: 4000, eval_every: 8000}
 exclude:
   - {size: full, dataset: [rnd_start, waypoint_hold20_noise1]}  # the small-data ways in: 10 episodes
-  - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025]}  # the narrow-action one: all 100k
+  - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}  # these: all 100k
   - {variant: spec_small, dataset: waypoint_hold20_noise1}  # sweeps/small_diverge_pilot.yaml ran it
   - {agent: fbperl-reg, variant: [spec_small, spec_small_50k, spec_thesis, recipe]}
   - {agent: fb, variant: spec_small_50k_whiten_breg001}
   - {variant: [spec_small_50k, spec_small_50k_whiten_breg001],
-     dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025]}
-  - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025]}
-  - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1]}
+     dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}
+  - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}
+  - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2]}
 resources:
   cpus_per_run: 1
   max_retries: 1

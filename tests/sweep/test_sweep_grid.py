@@ -327,6 +327,7 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
         ("fb", "random_hold25_scale025", 0, "recipe"), ("fb", "random_hold25_scale025", 0, "spec_small"),
         ("fb", "random_hold25_scale05", 0, "recipe"), ("fb", "random_hold25_scale05", 0, "spec_small"),  # 0: all
         ("fb", "rnd_start", 10_000, "spec_small"), ("fb", "rnd_start", 10_000, "spec_small_50k"),
+        ("fb", "rnd_start_seed2", 0, "spec_small"),
         ("fb", "waypoint_hold20_noise1", 10_000, "spec_thesis"),
         ("fbperl-reg", "rnd_start", 10_000, "spec_small_50k_whiten_breg001")]
     configs = resolved_configs(specs, lambda s: True)
