@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from fbperl.data import Dataset
-from fbperl.model import FBModel
+from fbperl.model import FBModel, sample_gaussian_z
 
 
 def actor_box(run: Path, states: int, seed: int) -> dict[str, float]:
@@ -30,8 +30,7 @@ def actor_box(run: Path, states: int, seed: int) -> dict[str, float]:
     actions = np.abs(np.asarray(data.action))
     rows = np.sort(np.random.default_rng(seed).choice(len(actions), min(states, len(actions)), replace=False))
     obs = torch.as_tensor(np.asarray(data.observation)[rows], dtype=torch.float32)
-    z = torch.randn(len(rows), model.spec.z_dim, generator=torch.Generator().manual_seed(seed))
-    z = z / z.norm(dim=1, keepdim=True) * model.spec.z_dim ** 0.5
+    z = sample_gaussian_z(len(rows), model.spec.z_dim, torch.Generator().manual_seed(seed), torch.device("cpu"))
     with torch.no_grad():
         acted = model.policy(obs, z).abs().numpy()
     box = float(actions.max())
