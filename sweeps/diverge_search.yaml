@@ -32,6 +32,9 @@ datasets:
     # (seed 0: 84 / 11 / 5 / 0)
     path: "{sweep_dir}/data/{domain}-rnd-start-100k-seed2"
     collect: {algo: rnd, transitions: 100000, seed: 2}
+  rnd_start_seed6:  # seed 6: 70 / 22 / 7 / 1.3 %, the nearest of seeds 0-6 to the issue's 71 % start room, 2 % BR
+    path: "{sweep_dir}/data/{domain}-rnd-start-100k-seed6"
+    collect: {algo: rnd, transitions: 100000, seed: 6}
   waypoint_hold20_noise1:  # the same data as sweeps/narrow_small.yaml's
     path: "{sweep_dir}/data/{domain}-waypoint-hold20-noise1.0-anywhere-100k-seed0"
     collect: {algo: waypoint, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 20, noise: 1.0}}
@@ -61,14 +64,16 @@ variants:
            steps: 16000, checkpoint_every: 4000, eval_every: 8000}
 exclude:
   - {size: full, dataset: [rnd_start, waypoint_hold20_noise1]}  # the small-data ways in: 10 episodes
-  - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}  # these: all 100k
+  - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025, rnd_start_seed2,
+                   rnd_start_seed6]}  # these: all 100k
   - {variant: spec_small, dataset: waypoint_hold20_noise1}  # sweeps/small_diverge_pilot.yaml ran it
   - {agent: fbperl-reg, variant: [spec_small, spec_small_50k, spec_thesis, recipe]}
   - {agent: fb, variant: spec_small_50k_whiten_breg001}
   - {variant: [spec_small_50k, spec_small_50k_whiten_breg001],
-     dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}
-  - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2]}
-  - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2]}
+     dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2, rnd_start_seed6]}
+  - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2,
+                                   rnd_start_seed6]}
+  - {variant: recipe, dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2, rnd_start_seed6]}
 resources:
   cpus_per_run: 1
   max_retries: 1

@@ -327,7 +327,7 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
         ("fb", "random_hold25_scale025", 0, "recipe"), ("fb", "random_hold25_scale025", 0, "spec_small"),
         ("fb", "random_hold25_scale05", 0, "recipe"), ("fb", "random_hold25_scale05", 0, "spec_small"),  # 0: all
         ("fb", "rnd_start", 10_000, "spec_small"), ("fb", "rnd_start", 10_000, "spec_small_50k"),
-        ("fb", "rnd_start_seed2", 0, "spec_small"),
+        ("fb", "rnd_start_seed2", 0, "spec_small"), ("fb", "rnd_start_seed6", 0, "spec_small"),
         ("fb", "waypoint_hold20_noise1", 10_000, "spec_thesis"),
         ("fbperl-reg", "rnd_start", 10_000, "spec_small_50k_whiten_breg001")]
     configs = resolved_configs(specs, lambda s: True)
@@ -351,6 +351,24 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
     assert (spec["net"], spec["agent"]["batch_size"], spec["agent"]["transition_steps"], spec["arch"]["obs_norm"],
             spec["arch"]["b_input"]) == ("small", 512, 1, False, "observation")  # the SPEC defaults at net=small
     assert configs["fb", "spec_thesis"]["net"] == "thesis"
+
+
+def test_diverge_tiny_is_the_spec_small_pair_on_one_and_three_episodes_of_the_start_room_rnd_data(tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "diverge_tiny.yaml")
+    assert [e.collect for e in sweep.datasets] == [{"algo": "rnd", "transitions": 100000, "seed": 0}]
+    specs = expand(sweep, tmp_path, data_root=tmp_path)
+    assert sorted({(s.agent, s.size, s.variant) for s in specs}) == [
+        ("fb", 1000, "spec_small"), ("fb", 3000, "spec_small"),
+        ("fbperl-reg", 1000, "spec_small_whiten_breg001"), ("fbperl-reg", 3000, "spec_small_whiten_breg001")]
+    assert sorted({s.seed for s in specs}) == [0, 1, 2] and len(specs) == 12
+    configs = resolved_configs(specs, lambda s: s.seed == 0 and s.size == 1000)
+    search = resolved_configs(expand(load_sweep(REPO / "sweeps" / "diverge_search.yaml"), tmp_path / "ds",
+                                     data_root=tmp_path), lambda s: s.dataset == "rnd_start")
+    # the same agents as diverge_search.yaml's 10-episode runs, on fewer episodes
+    assert differing_keys(search["fb", "spec_small"], configs["fb", "spec_small"]) == {"dataset_subset"}
+    assert differing_keys(search["fbperl-reg", "spec_small_50k_whiten_breg001"],
+                          configs["fbperl-reg", "spec_small_whiten_breg001"]) == {
+        "label", "steps", "eval_every", "dataset_subset"}
 
 
 def test_diverge_search_walker_is_narrow_walkers_pair_on_shrunk_box_data(tmp_path):
