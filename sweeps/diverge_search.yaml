@@ -59,16 +59,28 @@ variants:
                                   in_sample_target: false, b_reg_bootstrap: target_f, b_reg_reward: whitened,
                                   b_reg_coef: 0.01}
   spec_thesis: {net: thesis, batch_size: 512, steps: 3000, checkpoint_every: 1000, eval_every: 3000}
-  recipe: {net: demo, batch_size: 256, lr_scheduler: none, f_dropout: 0.0, obs_norm: true, b_input: goal, f_tiles: 12,
-           q_heads: 1, polyak: 0.01, lr_actor: 1.0e-3, transition_steps: 20, discount: 0.97, acting_average_from: 8000,
-           steps: 16000, checkpoint_every: 4000, eval_every: 8000}
+  recipe: &recipe {net: demo, batch_size: 256, lr_scheduler: none, f_dropout: 0.0, obs_norm: true, b_input: goal,
+                   f_tiles: 12, q_heads: 1, polyak: 0.01, lr_actor: 1.0e-3, transition_steps: 20, discount: 0.97,
+                   acting_average_from: 8000, steps: 16000, checkpoint_every: 4000, eval_every: 8000}
+  # twelfth session: on the shrunk-box data the actor's target actions are outside the data (above), the case the
+  # thesis's in-sample target is built for. fbperl-reg with the recipe, fb's networks and the whitened regulariser
+  # detached at 0.01 (sweeps/narrow_small.yaml's whiten_bdetach_breg001), under FB's target and under the in-sample
+  # target bootstrapped by O (narrow_small.yaml's insample_whiten_bdetach_breg001)
+  recipe_whiten_bdetach_breg001: &recipe_reg {<<: *recipe, f_arch: mlp, b_arch: mlp, f_hidden_dim: 128, f_layers: 1,
+                                              optimizer: adam, weight_init: false, in_sample_target: false,
+                                              b_reg_bootstrap: target_f, b_reg_reward: whitened,
+                                              b_reg_detach_reward: true, b_reg_coef: 0.01}
+  recipe_insample_whiten_bdetach_breg001: {<<: *recipe_reg, b_reg_bootstrap: o, in_sample_target: true}
 exclude:
   - {size: full, dataset: [rnd_start, waypoint_hold20_noise1]}  # the small-data ways in: 10 episodes
   - {size: 10000, dataset: [random_hold25_scale05, random_hold25_scale025, rnd_start_seed2,
                    rnd_start_seed6]}  # these: all 100k
   - {variant: spec_small, dataset: waypoint_hold20_noise1}  # sweeps/small_diverge_pilot.yaml ran it
   - {agent: fbperl-reg, variant: [spec_small, spec_small_50k, spec_thesis, recipe]}
-  - {agent: fb, variant: spec_small_50k_whiten_breg001}
+  - {agent: fb, variant: [spec_small_50k_whiten_breg001, recipe_whiten_bdetach_breg001,
+                          recipe_insample_whiten_bdetach_breg001]}
+  - {variant: [recipe_whiten_bdetach_breg001, recipe_insample_whiten_bdetach_breg001],
+     dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2, rnd_start_seed6]}
   - {variant: [spec_small_50k, spec_small_50k_whiten_breg001],
      dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2, rnd_start_seed6]}
   - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2,

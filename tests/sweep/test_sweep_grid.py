@@ -329,8 +329,24 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
         ("fb", "rnd_start", 10_000, "spec_small"), ("fb", "rnd_start", 10_000, "spec_small_50k"),
         ("fb", "rnd_start_seed2", 0, "spec_small"), ("fb", "rnd_start_seed6", 0, "spec_small"),
         ("fb", "waypoint_hold20_noise1", 10_000, "spec_thesis"),
+        ("fbperl-reg", "random_hold25_scale025", 0, "recipe_insample_whiten_bdetach_breg001"),
+        ("fbperl-reg", "random_hold25_scale025", 0, "recipe_whiten_bdetach_breg001"),
+        ("fbperl-reg", "random_hold25_scale05", 0, "recipe_insample_whiten_bdetach_breg001"),
+        ("fbperl-reg", "random_hold25_scale05", 0, "recipe_whiten_bdetach_breg001"),
         ("fbperl-reg", "rnd_start", 10_000, "spec_small_50k_whiten_breg001")]
     configs = resolved_configs(specs, lambda s: True)
+    # the recipe's regulariser pair differs from fb's recipe by O and the regulariser's keys alone, and is
+    # narrow_small.yaml's detached pair on other data
+    regulariser = {"o_network", "b_reg_coef", "b_reg_detach_reward", "b_reg_reward", "label"}
+    assert differing_keys(configs["fb", "recipe"], configs["fbperl-reg", "recipe_whiten_bdetach_breg001"]) == {
+        *regulariser, "in_sample_target", "b_reg_bootstrap"}
+    assert differing_keys(configs["fb", "recipe"],
+                          configs["fbperl-reg", "recipe_insample_whiten_bdetach_breg001"]) == regulariser
+    small = resolved_configs(expand(load_sweep(REPO / "sweeps" / "narrow_small.yaml"), tmp_path / "ns",
+                                    data_root=tmp_path), lambda s: s.agent == "fbperl-reg" and s.seed == 0)
+    for variant in ("whiten_bdetach_breg001", "insample_whiten_bdetach_breg001"):
+        assert differing_keys(small["fbperl-reg", variant], configs["fbperl-reg", "recipe_" + variant]) <= {
+            "label", "log_every", "dataset_subset"}
     # the long pair differs by O and the regulariser's keys alone, and is narrow_diverge.yaml's whiten_breg001
     long_fb, long_reg = configs["fb", "spec_small_50k"], configs["fbperl-reg", "spec_small_50k_whiten_breg001"]
     assert long_fb["train"]["steps"] == 50_000
@@ -369,6 +385,23 @@ def test_diverge_tiny_is_the_spec_small_pair_on_one_and_three_episodes_of_the_st
     assert differing_keys(search["fbperl-reg", "spec_small_50k_whiten_breg001"],
                           configs["fbperl-reg", "spec_small_whiten_breg001"]) == {
         "label", "steps", "eval_every", "dataset_subset"}
+
+
+def test_narrow_thesis_is_the_issues_data_at_the_thesis_budget_and_the_variant_differs_from_fb_by_the_regulariser(
+        tmp_path):
+    sweep = load_sweep(REPO / "sweeps" / "narrow_thesis.yaml")
+    (narrow,) = load_sweep(REPO / "sweeps" / "narrow_diverge.yaml").datasets
+    assert [(e.path, e.collect) for e in sweep.datasets] == [(narrow.path, narrow.collect)]
+    specs = expand(sweep, tmp_path, data_root=tmp_path)
+    assert len(specs) == 9 and {s.seed for s in specs} == {0, 1, 2}
+    configs = resolved_configs(specs, lambda s: s.seed == 0)
+    assert set(configs) == {("fb", "base"), ("fbperl-reg", "base"), ("fbperl-reg", "fbnets_whiten_breg001")}
+    for config in configs.values():
+        assert (config["net"], config["train"]["steps"], config["train"]["dataset_subset"]) == ("thesis", 1_000_000, 0)
+    literal = dataclasses.asdict(resolve_config("fbperl-reg", overrides=["net=thesis"], domain="point_mass_maze"))
+    assert differing_keys(literal, configs["fbperl-reg", "base"]) == {"label"}  # thesis-literal
+    assert differing_keys(configs["fb", "base"], configs["fbperl-reg", "fbnets_whiten_breg001"]) == {
+        "o_network", "in_sample_target", "b_reg_coef", "b_reg_bootstrap", "b_reg_reward", "label"}
 
 
 def test_diverge_search_walker_is_narrow_walkers_pair_on_shrunk_box_data(tmp_path):
