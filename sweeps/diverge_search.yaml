@@ -45,7 +45,7 @@ datasets:
     path: "{sweep_dir}/data/{domain}-random-hold25-scale0.25-anywhere-100k-seed0"
     collect: {algo: random, transitions: 100000, seed: 0, start: anywhere, episode_length: 1000, options: {hold: 25, scale: 0.25}}
 sizes: [10000, full]
-seeds: [0]
+seeds: [0, 1]  # seed 1: the recipe pair on the quarter box only (twelfth session)
 overrides:
   log_every: 500
   eval_episodes: 6
@@ -81,6 +81,9 @@ exclude:
                           recipe_insample_whiten_bdetach_breg001]}
   - {variant: [recipe_whiten_bdetach_breg001, recipe_insample_whiten_bdetach_breg001],
      dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2, rnd_start_seed6]}
+  - {seed: 1, variant: [spec_small, spec_small_50k, spec_small_50k_whiten_breg001, spec_thesis,
+                        recipe_insample_whiten_bdetach_breg001]}
+  - {seed: 1, dataset: [rnd_start, waypoint_hold20_noise1, rnd_start_seed2, rnd_start_seed6, random_hold25_scale05]}
   - {variant: [spec_small_50k, spec_small_50k_whiten_breg001],
      dataset: [waypoint_hold20_noise1, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2, rnd_start_seed6]}
   - {variant: spec_thesis, dataset: [rnd_start, random_hold25_scale05, random_hold25_scale025, rnd_start_seed2,

@@ -323,7 +323,10 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
     assert scaled == {"random_hold25_scale05": {"hold": 25, "scale": 0.5},
                       "random_hold25_scale025": {"hold": 25, "scale": 0.25}}
     specs = expand(sweep, tmp_path, data_root=tmp_path)
-    assert sorted((s.agent, s.dataset, s.size, s.variant) for s in specs) == [
+    assert sorted((s.agent, s.dataset, s.variant) for s in specs if s.seed == 1) == [
+        ("fb", "random_hold25_scale025", "recipe"), ("fbperl-reg", "random_hold25_scale025",
+                                                      "recipe_whiten_bdetach_breg001")]
+    assert sorted((s.agent, s.dataset, s.size, s.variant) for s in specs if s.seed == 0) == [
         ("fb", "random_hold25_scale025", 0, "recipe"), ("fb", "random_hold25_scale025", 0, "spec_small"),
         ("fb", "random_hold25_scale05", 0, "recipe"), ("fb", "random_hold25_scale05", 0, "spec_small"),  # 0: all
         ("fb", "rnd_start", 10_000, "spec_small"), ("fb", "rnd_start", 10_000, "spec_small_50k"),
@@ -334,7 +337,7 @@ def test_diverge_search_sweep_pairs_each_way_in_with_its_data_and_the_recipe_is_
         ("fbperl-reg", "random_hold25_scale05", 0, "recipe_insample_whiten_bdetach_breg001"),
         ("fbperl-reg", "random_hold25_scale05", 0, "recipe_whiten_bdetach_breg001"),
         ("fbperl-reg", "rnd_start", 10_000, "spec_small_50k_whiten_breg001")]
-    configs = resolved_configs(specs, lambda s: True)
+    configs = resolved_configs(specs, lambda s: s.seed == 0)
     # the recipe's regulariser pair differs from fb's recipe by O and the regulariser's keys alone, and is
     # narrow_small.yaml's detached pair on other data
     regulariser = {"o_network", "b_reg_coef", "b_reg_detach_reward", "b_reg_reward", "label"}
