@@ -16,6 +16,8 @@
 # regulariser keep it bounded?
 # And the issue's own first table on RND data collected with seed 2, the first RND seed found with states in the
 # bottom-right room (the issue's dataset had 2 % there; seed 0 has none): spec_small on all 100k transitions.
+# Twelfth session: the same on RND data collected with seed 6 (the nearest found to the issue's dataset), and on the
+# shrunk-box data fbperl-reg with the recipe and the detached whitened regulariser under FB's and the in-sample target.
 # The signal is max |F.z| (`fz_abs_max` in metrics.csv, the report's stability figure) and the blow-up warning.
 #
 #   fbperl sweep sweeps/diverge_search.yaml --local --max-concurrent 2 --out runs/diverge_search
@@ -32,7 +34,8 @@ datasets:
     # (seed 0: 84 / 11 / 5 / 0)
     path: "{sweep_dir}/data/{domain}-rnd-start-100k-seed2"
     collect: {algo: rnd, transitions: 100000, seed: 2}
-  rnd_start_seed6:  # seed 6: 70 / 22 / 7 / 1.3 %, the nearest of seeds 0-6 to the issue's 71 % start room, 2 % BR
+  rnd_start_seed6:  # seed 6: 70 / 22 / 7 / 1.3 %, the nearest of RND seeds 0-10 to the issue's 71 % start room,
+    # 2 % BR (twelfth session; docs/results/narrow_data_recipe.md lists them all)
     path: "{sweep_dir}/data/{domain}-rnd-start-100k-seed6"
     collect: {algo: rnd, transitions: 100000, seed: 6}
   waypoint_hold20_noise1:  # the same data as sweeps/narrow_small.yaml's

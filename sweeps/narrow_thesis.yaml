@@ -8,7 +8,8 @@
 #   - fb as it is (base);
 #   - fbperl-reg thesis-literal (base: transformer F/B, in-sample target, O, B regulariser at weight 1);
 #   - fbperl-reg on fb's thesis networks and optimiser with FB's target and the whitened regulariser at 0.01
-#     (fbnets_whiten_breg001: the CPU study's best form, sweeps/narrow_diverge.yaml's whiten_breg001 at net=thesis).
+#     (fbnets_whiten_breg001: sweeps/narrow_diverge.yaml's whiten_breg001, ahead of fb on top-left there at
+#     net=small, at net=thesis).
 # The signal is max |F.z| (fz_abs_max, the report's stability figure), the blow-up warning, and the reach returns.
 #
 #   fbperl sweep sweeps/narrow_thesis.yaml --local --max-concurrent 1 --out runs/narrow_thesis   # one GPU
