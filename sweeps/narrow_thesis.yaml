@@ -25,8 +25,7 @@ datasets:
 sizes: [full]
 seeds: [0, 1, 2]
 overrides:
-  net: thesis
-  device: auto
+  net: thesis  # device: the default, auto (the GPU where there is one)
 variants:
   base: {}
   fbnets_whiten_breg001: {f_arch: mlp, b_arch: mlp, f_hidden_dim: 1024, b_hidden_dim: 256, f_layers: 1,

@@ -11,21 +11,25 @@ action components outside the data's box and the share above 0.9.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from fbperl.data import Dataset
+from fbperl.errors import FbperlError
 from fbperl.model import FBModel, sample_gaussian_z
+from fbperl.rundir import RUN_JSON, read_run_json
 
 
 def actor_box(run: Path, states: int, seed: int) -> dict[str, float]:
-    info_path = run / "run.json"
-    if not info_path.is_file():
-        raise SystemExit(f"error: {run} is not a run folder (no run.json)")
-    data = Dataset.open(json.loads(info_path.read_text())["dataset_path"])
+    if not (run / RUN_JSON).is_file():
+        raise SystemExit(f"error: {run} is not a run folder (no {RUN_JSON})")
+    try:
+        info = read_run_json(run, FbperlError)  # the one reader of run.json: a corrupt one is a one-line error too
+    except FbperlError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    data = Dataset.open(info["dataset_path"])
     model = FBModel.load(run / "model")
     actions = np.abs(np.asarray(data.action))
     rows = np.sort(np.random.default_rng(seed).choice(len(actions), min(states, len(actions)), replace=False))
