@@ -337,6 +337,14 @@ class FBModel(nn.Module):
         z = self._eval_backward(goal.unsqueeze(0) if single else goal)
         return z[0] if single else z
 
+    @torch.no_grad()
+    def goal_value(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """How near the model rates each ``goal`` from its ``obs``, higher = nearer: Q_z(s, pi(s, z_g)) with z_g
+        the goal's z (FB: the discounted successor measure of the goal under the goal's own policy, up to B's
+        scale); batches (n, obs_dim) -> (n,). The held-out temporal-rank diagnostic ranks goals by it."""
+        z = self.infer_z_from_goal(goal, obs=obs)
+        return self.q_values(obs, self.policy(obs, z), z)
+
     def _eval_backward(self, obs: torch.Tensor) -> torch.Tensor:
         if not self.backward_map.training:
             return self.backward_map(obs)

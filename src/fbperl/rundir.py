@@ -8,7 +8,8 @@ RUN/
   metrics.csv       step, <training scalars...>   (every `log_every` updates)
   eval.csv          step, task, kind, episode, return, success   (kind: reward | goal)
   validation.csv    step, metric, value   (the agent's losses on held-out episodes, at every evaluation step)
-  checkpoints/      step_000100000.pt ..., best.pt, best-val.pt (lowest validation loss), latest -> newest
+  checkpoints/      step_000100000.pt ..., best.pt, best-val.pt (lowest validation loss), best-rank.pt
+                    (highest temporal_rank), latest -> newest
                     (text file with the name)
   model/            final inference model (model.safetensors + model.json)
   tb/               TensorBoard events (optional)
@@ -50,6 +51,7 @@ CHECKPOINT_DIR = "checkpoints"
 LATEST = "latest"
 BEST = "best.pt"
 BEST_VAL = "best-val.pt"
+BEST_RANK = "best-rank.pt"
 MODEL_DIR = "model"
 MODEL_WEIGHTS = "model.safetensors"  # the two files of a saved inference model (in model/ or anywhere)
 MODEL_JSON = "model.json"
@@ -58,6 +60,7 @@ TB_DIR = "tb"
 EVAL_COLUMNS = ["step", "task", "kind", "episode", "return", "success", "distance"]
 VALIDATION_COLUMNS = ["step", "metric", "value"]
 VALIDATION_TOTAL = "loss"  # the validation metric best-val.pt minimises (each agent's own training loss)
+TEMPORAL_RANK = "temporal_rank"  # validation.csv's reward-free diagnostic of the acting model (higher = better)
 GOAL_PREFIX = "goal:"  # eval.csv task of a maze goal from the task's top-left start (the thesis's goal evaluation)
 GOAL_ANYWHERE_PREFIX = "goal_anywhere:"  # the same goal from rest at a uniform free position (the playground's case)
 STATUSES = ("running", "interrupted", "finished", "failed", "diverged")
@@ -87,6 +90,10 @@ def best_checkpoint_path(run_dir: Path) -> Path:
 
 def best_val_checkpoint_path(run_dir: Path) -> Path:
     return Path(run_dir) / CHECKPOINT_DIR / BEST_VAL
+
+
+def best_rank_checkpoint_path(run_dir: Path) -> Path:
+    return Path(run_dir) / CHECKPOINT_DIR / BEST_RANK
 
 
 def step_checkpoints(run_dir: Path) -> list[Path]:

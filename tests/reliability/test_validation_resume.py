@@ -1,5 +1,6 @@
 """Validation during training (issue 53): validation.csv rows at every evaluation step, bit-identical after a
-resume; best-val.pt at the lowest validation loss; `fbperl eval --checkpoint best-val` and its one-line error."""
+resume; best-val.pt at the lowest validation loss and best-rank.pt at the highest temporal_rank; `fbperl eval
+--checkpoint best-val` / `best-rank` and their one-line errors."""
 
 from __future__ import annotations
 
@@ -42,12 +43,15 @@ def test_a_run_records_its_held_out_episodes_and_validates_at_every_evaluation_s
     info = json.loads((reference / "run.json").read_text())
     assert len(info["validation_episodes"]) == 2 and info["validation_transitions"] == 200  # 2 episodes of 100
     rows = read_validation(reference)
-    assert {"loss", "fb_loss", "fb_diag", "fb_off_diag", "ortho_loss", "actor_q"} <= set(rows)
+    assert {"loss", "fb_loss", "fb_diag", "fb_off_diag", "ortho_loss", "actor_q", "temporal_rank"} <= set(rows)
     assert all(sorted(steps) == [10, 20, 30, 40] for steps in rows.values())
     assert rows["loss"] == rows["fb_loss"]
     best = min(rows["loss"], key=rows["loss"].get)
     payload = ckpt.load_checkpoint(reference / "checkpoints" / ckpt.BEST_VAL)
     assert payload["step"] == best and payload["best_val"] == rows["loss"][best]
+    top = max(sorted(rows["temporal_rank"]), key=rows["temporal_rank"].get)  # the earliest of equal ranks
+    payload = ckpt.load_checkpoint(reference / "checkpoints" / "best-rank.pt")
+    assert payload["step"] == top and payload["best_rank"] == rows["temporal_rank"][top]
 
 
 @pytest.mark.parametrize("pending", [False, True], ids=["killed", "evaluation-pending"])
@@ -67,8 +71,9 @@ def test_validation_rows_round_trip_through_a_resume_bit_identically(tmp_path, m
     assert main(["train", "--resume", str(run), "--no-progress"]) == 0
     assert (run / "validation.csv").read_bytes() == (reference / "validation.csv").read_bytes()
     assert (run / "metrics.csv").read_text() == (reference / "metrics.csv").read_text()
-    a, b = agent_tensors(reference / "checkpoints" / ckpt.BEST_VAL), agent_tensors(run / "checkpoints" / ckpt.BEST_VAL)
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    for name in (ckpt.BEST_VAL, "best-rank.pt"):
+        a, b = agent_tensors(reference / "checkpoints" / name), agent_tensors(run / "checkpoints" / name)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_a_resume_whose_split_changed_is_refused(tmp_path, maze_data, reference, capsys):
@@ -105,3 +110,33 @@ def test_best_val_on_a_run_without_validation_is_a_one_line_error(tmp_path, maze
     assert not (run / "validation.csv").exists() and not (run / "checkpoints" / ckpt.BEST_VAL).exists()
     rc, err = cli(capsys, "eval", run, "--checkpoint", "best-val", "--episodes", "1", "--no-verify")
     assert_one_line_error(rc, err, "--checkpoint best-val needs held-out validation episodes", "validation_episodes=")
+
+
+def test_best_rank_is_the_step_of_the_highest_temporal_rank(tmp_path, maze_data, monkeypatch):
+    """Hand-made ranks 0.1, 0.5, 0.2, 0.5 at steps 10..40: best-rank.pt is step 20's (a tie keeps the earlier),
+    and `--checkpoint best-rank` loads that step's model."""
+    from fbperl.agents import load_run_model
+    from fbperl.train import validation
+
+    ranks = iter([0.1, 0.5, 0.2, 0.5])
+    monkeypatch.setattr(
+        validation.Validation, "losses", lambda self, agent: {"loss": 1.0, "temporal_rank": next(ranks)}
+    )
+    run = tmp_path / "run"
+    assert main(train_args(maze_data, run, *SETTINGS)) == 0
+    payload = ckpt.load_checkpoint(run / "checkpoints" / "best-rank.pt")
+    assert (payload["step"], payload["best_rank"]) == (20, 0.5)
+    model, _, _ = load_run_model(run, "best-rank")
+    saved = payload["agent"]["model"]
+    assert all(torch.equal(value, saved[key]) for key, value in model.state_dict().items())
+
+
+def test_best_rank_without_temporal_rank_rows_is_a_one_line_error(tmp_path, maze_data, monkeypatch, capsys):
+    from fbperl.train import validation
+
+    monkeypatch.setattr(validation.Validation, "losses", lambda self, agent: {"loss": 1.0})
+    run = tmp_path / "run"
+    assert main(train_args(maze_data, run, *SETTINGS)) == 0
+    assert not (run / "checkpoints" / "best-rank.pt").exists()
+    rc, err = cli(capsys, "eval", run, "--checkpoint", "best-rank", "--episodes", "1", "--no-verify")
+    assert_one_line_error(rc, err, "no best-rank checkpoint", "no temporal_rank was logged")

@@ -26,10 +26,10 @@ GOALS = ("goal:a", "goal:b")
 FROM_START = MEASURES[GOAL_PREFIX]
 
 
-def write_run(root, name, seed, returns, losses=None, success=None, steps=STEPS):
+def write_run(root, name, seed, returns, losses=None, success=None, steps=STEPS, ranks=None):
     """A finished maze run: ``returns[i]`` the mean over TASKS at ``steps[i]`` (top-left +50, top-right −50),
     ``success[i]`` each goal's success rate there (4 episodes a goal), ``losses[i]`` validation.csv's ``loss``
-    (no validation.csv without them)."""
+    (no validation.csv without them), ``ranks[i]`` its ``temporal_rank``."""
     run = root / name
     run.mkdir(parents=True)
     (run / "run.json").write_text(
@@ -68,6 +68,8 @@ def write_run(root, name, seed, returns, losses=None, success=None, steps=STEPS)
             writer.writerow(VALIDATION_COLUMNS)
             for step, loss in zip(steps, losses):
                 writer.writerows([[step, "loss", repr(loss)], [step, "phi_loss", repr(2 * loss)]])
+            for step, rank in zip(steps, ranks or ()):
+                writer.writerow([step, "temporal_rank", repr(rank)])
     return run
 
 
@@ -124,6 +126,10 @@ def test_spearman_is_exact_and_best_val_is_the_lowest_loss_step(tmp_path):
         "300.0",
         "60.0",
         "0.80",
+        "—",  # no temporal_rank rows: no best-rank selection
+        "—",
+        "—",
+        "—",
     ]
 
 
@@ -213,3 +219,36 @@ def test_latex_of_the_table_has_no_unicode_left(tmp_path):
     (table,) = tables_of(tmp_path)
     assert to_latex(table).isascii()
     assert np.isfinite([r["spearman"] for r in table.records]).all()
+
+
+def test_best_rank_is_the_highest_temporal_rank_step_beside_best_val(tmp_path):
+    # T ranks 2 5 4 3 1 against returns 1 3 2 5 4: Σd² = 1 + 4 + 4 + 4 + 9 = 22, ρ_T = 1 − 6·22 / 120 = −0.1
+    write_run(
+        tmp_path,
+        "s0",
+        0,
+        returns=[100, 300, 200, 500, 400],
+        losses=[5.0, 4.0, 1.0, 2.0, 3.0],
+        ranks=[0.2, 0.9, 0.5, 0.4, 0.1],
+    )
+    write_run(
+        tmp_path, "s1", 1, returns=[100, 200, 300, 400, 500], losses=[5.0, 4.0, 3.0, 2.0, 1.0], ranks=[0.1] * 4 + [0.3]
+    )
+    (table,) = tables_of(tmp_path)
+    first, second = records(table, "run", seed=0)[0], records(table, "run", seed=1)[0]
+    assert first["rank_spearman"] == pytest.approx(-0.1, abs=1e-12)
+    assert (first["best_rank_step"], first["at_best_rank"]) == (2000, 300.0)
+    assert first["rank_lost_pct"] == pytest.approx(40.0) and first["lost_pct"] == pytest.approx(60.0)
+    assert (second["best_rank_step"], second["rank_lost_pct"]) == (5000, 0.0)
+    (group,) = records(table, "group")
+    assert group["rank_lost_pct"] == pytest.approx(20.0) and group["at_best_rank"] == pytest.approx(400.0)
+    row = next(row for row in table.rows if row[1] == "0" and row[2] == RETURN)
+    assert row[-4:] == ["-0.10", "2000", "300.0", "40.0"]
+    assert table.columns[-4] == "Spearman ρ(temporal rank, measure)"
+
+
+def test_a_run_missing_a_temporal_rank_step_gets_no_best_rank(tmp_path):
+    write_run(tmp_path, "s0", 0, returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0], ranks=[0.2] * 4)
+    (table,) = tables_of(tmp_path)
+    (run,) = records(table, "run")
+    assert run["best_rank_step"] is None and math.isnan(run["rank_lost_pct"])

@@ -62,7 +62,8 @@ def load_model(directory: str | Path, device: str = "cpu"):
 
 def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "cpu"):
     """(inference model, run.json, config) of a run: final (``model/``), ``best`` (by return), ``best-val``
-    (by validation loss, no reward used), or a step's checkpoint."""
+    (by validation loss) or ``best-rank`` (by held-out temporal_rank; neither uses a reward), or a step's
+    checkpoint."""
     from fbperl.envs import domain_spec
     from fbperl.train import checkpoint as ckpt
 
@@ -76,22 +77,31 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
         path = rundir.best_checkpoint_path(run_dir)
         if not path.is_file():
             raise CheckpointError(f"{run_dir}: no best checkpoint (no evaluation has run yet)")
-    elif checkpoint == "best-val":
-        path = rundir.best_val_checkpoint_path(run_dir)
+    elif checkpoint in ("best-val", "best-rank"):
+        path = (rundir.best_val_checkpoint_path if checkpoint == "best-val" else rundir.best_rank_checkpoint_path)(
+            run_dir
+        )
         if not info.get("validation_episodes"):
             raise CheckpointError(
-                f"{run_dir}: --checkpoint best-val needs held-out validation episodes, and this "
+                f"{run_dir}: --checkpoint {checkpoint} needs held-out validation episodes, and this "
                 "run has none (train with validation_episodes=0.1, or on a dataset that declares "
                 "a validation split)"
             )
         if not path.is_file():
-            raise CheckpointError(f"{run_dir}: no best-val checkpoint (no validation has run yet)")
+            why = (
+                "no validation has run yet"
+                if checkpoint == "best-val"
+                else (
+                    "no temporal_rank was logged: trained before it existed, or held-out episodes too short for ladders"
+                )
+            )
+            raise CheckpointError(f"{run_dir}: no {checkpoint} checkpoint ({why})")
     else:
         try:
             step = None if checkpoint is None else int(checkpoint)
         except ValueError:
             raise FbperlError(
-                f"--checkpoint {checkpoint!r}: use a step number, 'best', 'best-val' or 'final'"
+                f"--checkpoint {checkpoint!r}: use a step number, 'best', 'best-val', 'best-rank' or 'final'"
             ) from None
         path = ckpt.find_checkpoint(run_dir, step)
     spec = domain_spec(info["domain"])

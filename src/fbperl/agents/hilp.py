@@ -263,6 +263,11 @@ class HILPModel(FBModel):
         z = self._z_toward(self.features(goal.reshape(-1, goal.shape[-1])), state)
         return z[0] if goal.dim() == 1 and state.dim() == 1 else z
 
+    @torch.no_grad()
+    def goal_value(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """HILP's own temporal value V(s, g) = -||phi(s) - phi(g)|| (higher = nearer): (n,)."""
+        return hilbert_value(self.features(obs), self.features(goal))
+
     @classmethod
     def spec_from_dict(cls, data: dict[str, Any]) -> ModelSpec:
         """Models saved before phi had its own size keys sized it with B's (``b_hidden_dim``, ``b_layers``)."""

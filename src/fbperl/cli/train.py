@@ -49,7 +49,8 @@ def register(subparsers) -> None:
     e.add_argument(
         "--checkpoint",
         default=None,
-        help="STEP, 'best' (highest return), 'best-val' (lowest validation loss: no reward used) or "
+        help="STEP, 'best' (highest return), 'best-val' (lowest validation loss), 'best-rank' (highest held-out "
+        "temporal_rank; neither uses a reward) or "
         "'final' (default: final model)",
     )
     e.add_argument("--seed", type=int, default=0)

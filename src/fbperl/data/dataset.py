@@ -212,7 +212,7 @@ class Dataset:
         """
         if n_transitions <= 0 or n_transitions > len(self):
             raise DatasetError(f"{self.path}: cannot take a subset of {n_transitions} from {len(self)} transitions")
-        starts, stops = self._episode_bounds_in_view()
+        starts, stops = self.episode_bounds_in_view()
         order = np.random.default_rng(seed).permutation(len(starts))
         lengths = (stops - starts)[order]
         count = int(np.searchsorted(np.cumsum(lengths), n_transitions) + 1)
@@ -231,12 +231,12 @@ class Dataset:
 
     def episode_ids(self) -> np.ndarray:
         """The id of each episode this dataset sees, in row order (one entry per contiguous run of rows)."""
-        starts, _ = self._episode_bounds_in_view()
+        starts, _ = self.episode_bounds_in_view()
         return np.asarray(self.gather("episode", starts), dtype=np.int64).reshape(-1)
 
     def select_episodes(self, episode_ids, keep: bool = True) -> Dataset:
         """A view of the rows of the episodes ``episode_ids`` (``keep``), or of every other episode (not ``keep``)."""
-        starts, stops = self._episode_bounds_in_view()
+        starts, stops = self.episode_bounds_in_view()
         chosen = np.isin(self.episode_ids(), np.asarray(list(episode_ids), dtype=np.int64)) == keep
         if not chosen.any():
             raise DatasetError(f"{self.path}: selecting episodes leaves no rows")
@@ -245,7 +245,8 @@ class Dataset:
         token = hashlib.sha256(self.checksum.encode() + np.ascontiguousarray(index).data).hexdigest()
         return Dataset(self.path, self.meta, self._arrays, index=index, name=self.name, checksum=token)
 
-    def _episode_bounds_in_view(self) -> tuple[np.ndarray, np.ndarray]:
+    def episode_bounds_in_view(self) -> tuple[np.ndarray, np.ndarray]:
+        """(start, stop) rows of each episode this dataset sees, as its own row numbers (for ``gather``)."""
         if self._index is None:
             return self.episode_bounds()
         episode = self._arrays["episode"][self._index]

@@ -13,6 +13,11 @@ success S(t) = 100 · (1/G) Σ_g success(g, t):
     lost         = m(t_best) − m(t_val) ≥ 0,  lost % = 100 · lost / m(t_best)
     final / best = m(t_final) / m(t_best)               (issue 53's protocol asks for ≥ 0.8)
 
+and, where validation.csv also has ``temporal_rank`` T(t) (the acting model's mean Spearman correlation between
+its goal value and the offset on held-out ladders, :mod:`fbperl.train.validation`; higher is better), the same
+selection by it: ρ_T = Spearman(T, m), t_rank = argmax_t T(t), lost % (best-rank) = 100 · (m(t_best) −
+m(t_rank)) / m(t_best).
+
 Per group (agent × domain × dataset × size × net): the mean of each over seeds with a 95% percentile CI from
 rliable's bootstrap over seeds (``stats.mean_curve_band``, the report's CI of a mean over runs). Runs without
 validation rows are left out; with none, no table.
@@ -32,14 +37,26 @@ from fbperl.report.render import Table, fmt, fmt_interval
 from fbperl.report.sorting import arm_sort_key
 from fbperl.report.stats import DEFAULT_REPS, mean_curve_band
 from fbperl.report.summary import GroupResult, arm_label
-from fbperl.rundir import GOAL_ANYWHERE_PREFIX, GOAL_PREFIX, VALIDATION_TOTAL
+from fbperl.rundir import GOAL_ANYWHERE_PREFIX, GOAL_PREFIX, TEMPORAL_RANK, VALIDATION_TOTAL
 
 RETURN = "return"
 MEASURES = {GOAL_PREFIX: "success % from the task's start", GOAL_ANYWHERE_PREFIX: "success % from random starts"}
 MIN_CORRELATION_STEPS = 3  # with two steps a rank correlation is ±1 whatever the losses
-STATISTICS = ("spearman", "at_best_val", "best", "final", "lost", "lost_pct", "final_over_best")
+STATISTICS = (
+    "spearman",
+    "at_best_val",
+    "best",
+    "final",
+    "lost",
+    "lost_pct",
+    "final_over_best",
+    "rank_spearman",
+    "at_best_rank",
+    "rank_lost_pct",
+)
 RHO_COLUMN = "Spearman ρ(−val loss, measure)"
-DIGITS = {"spearman": 2, "final_over_best": 2}  # decimals printed; every other statistic gets one
+RANK_RHO_COLUMN = "Spearman ρ(temporal rank, measure)"
+DIGITS = {"spearman": 2, "final_over_best": 2, "rank_spearman": 2}  # decimals printed; every other one gets one
 
 
 @dataclass(frozen=True)
@@ -55,6 +72,9 @@ class Selection:
     best: float
     final_step: int
     final: float
+    rank_spearman: float = math.nan  # the same against temporal_rank (NaN: the run logged none)
+    best_rank_step: int | None = None  # argmax of temporal_rank
+    at_best_rank: float = math.nan
 
     @property
     def lost(self) -> float:
@@ -63,6 +83,10 @@ class Selection:
     @property
     def lost_pct(self) -> float:
         return 100.0 * self.lost / self.best if self.best > 0 else math.nan
+
+    @property
+    def rank_lost_pct(self) -> float:
+        return 100.0 * (self.best - self.at_best_rank) / self.best if self.best > 0 else math.nan
 
     @property
     def final_over_best(self) -> float:
@@ -97,15 +121,25 @@ def success_curve(run: Run, goals: list[str]) -> dict[int, float]:
     return {s: 100.0 * math.fsum(run.success[g][s] for g in goals) / len(goals) for s in sorted(steps)}
 
 
-def select(curve: dict[int, float], losses: dict[int, float], measure: str) -> Selection | None:
-    """The Selection of one measure curve against the validation losses (finite ones) at the steps both have;
-    None when they share no step."""
+def select(
+    curve: dict[int, float], losses: dict[int, float], measure: str, ranks: dict[int, float] | None = None
+) -> Selection | None:
+    """The Selection of one measure curve against the validation losses (finite ones) at the steps both have,
+    and against ``ranks`` (temporal_rank) where it has every one of those steps; None when they share no step."""
     steps = sorted(s for s in set(curve) & set(losses) if math.isfinite(losses[s]))
     if not steps:
         return None
     values = [curve[s] for s in steps]
     best_val = min(steps, key=lambda s: losses[s])  # min/max keep the first of equal values: the earliest step
     best = max(steps, key=lambda s: curve[s])
+    by_rank = {}
+    if ranks and all(s in ranks and math.isfinite(ranks[s]) for s in steps):
+        best_rank = max(steps, key=lambda s: ranks[s])
+        by_rank = dict(
+            rank_spearman=spearman([ranks[s] for s in steps], values),
+            best_rank_step=best_rank,
+            at_best_rank=curve[best_rank],
+        )
     return Selection(
         measure,
         len(steps),
@@ -116,6 +150,7 @@ def select(curve: dict[int, float], losses: dict[int, float], measure: str) -> S
         curve[best],
         steps[-1],
         curve[steps[-1]],
+        **by_rank,
     )
 
 
@@ -130,7 +165,8 @@ def run_selections(result: GroupResult) -> list[tuple[Run, list[Selection]]]:
             continue
         curves = [(RETURN, return_curve(run, result.group.tasks))]
         curves += [(MEASURES[p], success_curve(run, result.group.goals(p))) for p in goal_kinds]
-        chosen = [s for s in (select(curve, losses, name) for name, curve in curves if curve) if s is not None]
+        ranks = run.validation.get(TEMPORAL_RANK)
+        chosen = [s for s in (select(curve, losses, name, ranks) for name, curve in curves if curve) if s is not None]
         if chosen:
             found.append((run, chosen))
     return found
@@ -178,6 +214,10 @@ def _table(setting: tuple[str, str, int], groups: list, reps: int, seed: int) ->
             "Lost (best − best-val)",
             "Lost % of best",
             "Final / best",
+            RANK_RHO_COLUMN,
+            "Best-rank step",
+            "At best-rank",
+            "Lost % of best (best-rank)",
         ],
         rows=[],
         label_columns=3,
@@ -199,7 +239,9 @@ def _table(setting: tuple[str, str, int], groups: list, reps: int, seed: int) ->
         "episodes) with the measure, so > 0 means a lower loss goes with a higher measure (— below "
         f"{MIN_CORRELATION_STEPS} steps or for a constant series). Best-val = the step of lowest validation loss "
         "(best-val.pt, chosen without rewards); best = the step of the highest measure (chosen with them); final = "
-        "the last evaluated step; earliest step on ties.",
+        "the last evaluated step; earliest step on ties. The last four columns choose by validation.csv "
+        "`temporal_rank` instead (the acting model's Spearman correlation between its goal value and the step "
+        "offset on held-out ladders; highest = best-rank, no reward used); — for runs that logged none.",
         "Measures: return = mean over the group's reward tasks of the step's mean return; success % = goal episodes "
         "that reach the goal, averaged over the goals of one kind. Lost % and final / best are — where the best is "
         "not positive.",
@@ -240,6 +282,10 @@ def _add_measure(
                 fmt(s.lost),
                 fmt(s.lost_pct),
                 fmt(s.final_over_best, 2),
+                fmt(s.rank_spearman, 2),
+                "—" if s.best_rank_step is None else str(s.best_rank_step),
+                fmt(s.at_best_rank),
+                fmt(s.rank_lost_pct),
             ]
         )
         table.records.append(
@@ -251,6 +297,7 @@ def _add_measure(
                 "best_val_step": s.best_val_step,
                 "best_step": s.best_step,
                 "final_step": s.final_step,
+                "best_rank_step": s.best_rank_step,
                 **{k: s.value(k) for k in STATISTICS},
             }
         )
@@ -276,6 +323,10 @@ def _add_measure(
             cell("lost"),
             cell("lost_pct"),
             cell("final_over_best"),
+            cell("rank_spearman"),
+            "",
+            cell("at_best_rank"),
+            cell("rank_lost_pct"),
         ]
     )
     table.records.append(

@@ -21,6 +21,7 @@ from fbperl.rundir import (  # noqa: F401
     CHECKPOINT_DIR,
     LATEST,
     best_checkpoint_path,
+    best_rank_checkpoint_path,
     best_val_checkpoint_path,
     checkpoint_name,
     checkpoint_path,
@@ -59,6 +60,12 @@ def save_best(run_dir: Path, payload: dict[str, Any]) -> None:
 def save_best_val(run_dir: Path, payload: dict[str, Any]) -> None:
     """``best-val.pt``: the state at the evaluation step with the lowest validation loss so far (no reward used)."""
     _save_whole(run_dir, best_val_checkpoint_path(run_dir), payload)
+
+
+def save_best_rank(run_dir: Path, payload: dict[str, Any]) -> None:
+    """``best-rank.pt``: the state at the evaluation step with the highest held-out temporal_rank so far (no reward
+    used)."""
+    _save_whole(run_dir, best_rank_checkpoint_path(run_dir), payload)
 
 
 def _save_whole(run_dir: Path, path: Path, payload: dict[str, Any]) -> None:

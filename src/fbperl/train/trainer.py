@@ -141,6 +141,7 @@ class Trainer:
         self._started, self._start_step = time.time(), 0
         self.best_score = -np.inf
         self.best_val = np.inf  # the lowest validation loss so far (best-val.pt's)
+        self.best_rank = -np.inf  # the highest temporal_rank so far (best-rank.pt's)
         self.blowups = 0
         self._acc: dict[str, torch.Tensor] = {}
         self._acc_count = 0
@@ -156,6 +157,7 @@ class Trainer:
             "guard": self.guard.state_dict(),
             "best_score": self.best_score,
             "best_val": self.best_val,
+            "best_rank": self.best_rank,
             "blowups": self.blowups,
             "acc": {k: v.cpu() for k, v in self._acc.items()},
             "acc_count": self._acc_count,
@@ -183,6 +185,7 @@ class Trainer:
         self.guard.load_state_dict(payload["guard"])
         self.best_score, self.blowups = payload["best_score"], payload["blowups"]
         self.best_val = payload.get("best_val", np.inf)
+        self.best_rank = payload.get("best_rank", -np.inf)
         self._acc = {k: v.to(self.device) for k, v in payload["acc"].items()}
         self._acc_count = payload["acc_count"]
         self.last_scores = payload.get("last_scores", {})
@@ -265,7 +268,8 @@ class Trainer:
             self._stop(stop.signum)
 
     def _validate(self) -> None:
-        """validation.csv rows of this step, and best-val.pt when its loss is the lowest so far."""
+        """validation.csv rows of this step, best-val.pt when its loss is the lowest so far and best-rank.pt when its
+        temporal_rank is the highest so far (earliest on ties, as best-val)."""
         losses = self.validation.losses(self.agent)
         for row in rundir.validation_rows(self.step, losses):
             self.validation_log.write(row)
@@ -274,6 +278,10 @@ class Trainer:
         if loss < self.best_val:  # never NaN
             self.best_val = loss
             ckpt.save_best_val(self.run_dir, dict(self.payload(), background_eval=None))
+        rank = losses.get(rundir.TEMPORAL_RANK, np.nan)
+        if rank > self.best_rank:  # False for NaN
+            self.best_rank = rank
+            ckpt.save_best_rank(self.run_dir, dict(self.payload(), background_eval=None))
 
     def _checkpoint(self) -> None:
         ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), self.cfg.train.keep_checkpoints)
