@@ -24,6 +24,8 @@ STEPS = (1000, 2000, 3000, 4000, 5000)
 TASKS = ("reach_top_left", "reach_top_right")
 GOALS = ("goal:a", "goal:b")
 FROM_START = MEASURES[GOAL_PREFIX]
+# a run whose lowest loss (step 3000) is not its best return (step 4000): −loss ranks 1 2 5 4 3, returns 1 3 2 5 4
+UNEVEN = dict(returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0])
 
 
 def write_run(root, name, seed, returns, losses=None, success=None, steps=STEPS, ranks=None):
@@ -92,8 +94,7 @@ def test_spearman_is_exact_and_best_val_is_the_lowest_loss_step(tmp_path):
         tmp_path,
         "s0",
         0,
-        returns=[100, 300, 200, 500, 400],
-        losses=[5.0, 4.0, 1.0, 2.0, 3.0],
+        **UNEVEN,
         success=[0, 0.25, 0.5, 0.5, 1.0],
     )
     (table,) = tables_of(tmp_path)
@@ -134,7 +135,7 @@ def test_spearman_is_exact_and_best_val_is_the_lowest_loss_step(tmp_path):
 
 
 def test_the_group_row_is_the_mean_over_seeds_with_its_bootstrap_interval(tmp_path):
-    write_run(tmp_path, "s0", 0, returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0])
+    write_run(tmp_path, "s0", 0, **UNEVEN)
     write_run(tmp_path, "s1", 1, returns=[100, 200, 300, 400, 500], losses=[5.0, 4.0, 3.0, 2.0, 1.0])  # ρ = 1, lost 0
     write_run(tmp_path, "s2", 2, returns=[100, 200, 300, 400, 500])  # no validation rows: left out
     (table,) = tables_of(tmp_path)
@@ -176,7 +177,7 @@ def test_no_table_without_validation_rows(tmp_path):
 
 
 def test_the_report_writes_the_table_and_its_section(tmp_path):
-    write_run(tmp_path / "runs", "s0", 0, returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0])
+    write_run(tmp_path / "runs", "s0", 0, **UNEVEN)
     write_run(tmp_path / "runs", "s1", 1, returns=[100, 200, 300, 400, 500], losses=[5.0, 4.0, 3.0, 2.0, 1.0])
     result = build_report([tmp_path / "runs"], tmp_path / "report", bootstrap_reps=50)
     stem = tmp_path / "report" / "tables" / "validation_point_mass_maze_rnd_100k"
@@ -201,7 +202,7 @@ def test_the_report_writes_the_table_and_its_section(tmp_path):
 
 
 def test_a_corrupt_validation_csv_is_a_one_line_report_error(tmp_path):
-    run = write_run(tmp_path, "s0", 0, returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0])
+    run = write_run(tmp_path, "s0", 0, **UNEVEN)
     (run / "validation.csv").write_text("step,metric,value\n1000,loss,not-a-number\n")
     with pytest.raises(ReportInputError, match=r"corrupt .*validation\.csv line 2: expected step,metric,value"):
         load_runs([tmp_path])
@@ -212,8 +213,7 @@ def test_latex_of_the_table_has_no_unicode_left(tmp_path):
         tmp_path,
         "s0",
         0,
-        returns=[100, 300, 200, 500, 400],
-        losses=[5.0, 4.0, 1.0, 2.0, 3.0],
+        **UNEVEN,
         success=[0, 0.25, 0.5, 0.5, 1.0],
     )
     (table,) = tables_of(tmp_path)
@@ -227,8 +227,7 @@ def test_best_rank_is_the_highest_temporal_rank_step_beside_best_val(tmp_path):
         tmp_path,
         "s0",
         0,
-        returns=[100, 300, 200, 500, 400],
-        losses=[5.0, 4.0, 1.0, 2.0, 3.0],
+        **UNEVEN,
         ranks=[0.2, 0.9, 0.5, 0.4, 0.1],
     )
     write_run(
@@ -248,7 +247,7 @@ def test_best_rank_is_the_highest_temporal_rank_step_beside_best_val(tmp_path):
 
 
 def test_a_run_missing_a_temporal_rank_step_gets_no_best_rank(tmp_path):
-    write_run(tmp_path, "s0", 0, returns=[100, 300, 200, 500, 400], losses=[5.0, 4.0, 1.0, 2.0, 3.0], ranks=[0.2] * 4)
+    write_run(tmp_path, "s0", 0, **UNEVEN, ranks=[0.2] * 4)
     (table,) = tables_of(tmp_path)
     (run,) = records(table, "run")
     assert run["best_rank_step"] is None and math.isnan(run["rank_lost_pct"])
