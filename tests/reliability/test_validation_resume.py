@@ -84,8 +84,9 @@ def test_a_resume_whose_split_changed_is_refused(tmp_path, maze_data, reference,
     assert_one_line_error(rc, err, "held-out validation episodes would now be", "(3 episodes)")
 
 
-def test_best_val_is_the_step_of_the_lowest_validation_loss(tmp_path, maze_data, monkeypatch):
-    """Hand-made losses 3, 1, 2, 1 at steps 10..40: best-val.pt is step 20's (a tie keeps the earlier)."""
+def test_best_val_is_the_step_of_the_lowest_validation_loss(tmp_path, maze_data, monkeypatch, capsys):
+    """Hand-made losses 3, 1, 2, 1 at steps 10..40: best-val.pt is step 20's (a tie keeps the earlier); with no
+    temporal_rank rows there is no best-rank.pt, and asking for it is a one-line error."""
     from fbperl.train import validation
 
     losses = iter([3.0, 1.0, 2.0, 1.0])
@@ -101,6 +102,9 @@ def test_best_val_is_the_step_of_the_lowest_validation_loss(tmp_path, maze_data,
     model, _, _ = load_run_model(run, "best-val")
     saved = payload["agent"]["model"]
     assert all(torch.equal(value, saved[key]) for key, value in model.state_dict().items())
+    assert not (run / "checkpoints" / "best-rank.pt").exists()
+    rc, err = cli(capsys, "eval", run, "--checkpoint", "best-rank", "--episodes", "1", "--no-verify")
+    assert_one_line_error(rc, err, "no best-rank checkpoint", "no temporal_rank was logged")
 
 
 def test_best_val_on_a_run_without_validation_is_a_one_line_error(tmp_path, maze_data, capsys):
@@ -129,14 +133,3 @@ def test_best_rank_is_the_step_of_the_highest_temporal_rank(tmp_path, maze_data,
     model, _, _ = load_run_model(run, "best-rank")
     saved = payload["agent"]["model"]
     assert all(torch.equal(value, saved[key]) for key, value in model.state_dict().items())
-
-
-def test_best_rank_without_temporal_rank_rows_is_a_one_line_error(tmp_path, maze_data, monkeypatch, capsys):
-    from fbperl.train import validation
-
-    monkeypatch.setattr(validation.Validation, "losses", lambda self, agent: {"loss": 1.0})
-    run = tmp_path / "run"
-    assert main(train_args(maze_data, run, *SETTINGS)) == 0
-    assert not (run / "checkpoints" / "best-rank.pt").exists()
-    rc, err = cli(capsys, "eval", run, "--checkpoint", "best-rank", "--episodes", "1", "--no-verify")
-    assert_one_line_error(rc, err, "no best-rank checkpoint", "no temporal_rank was logged")
