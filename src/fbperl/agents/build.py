@@ -60,6 +60,16 @@ def load_model(directory: str | Path, device: str = "cpu"):
     return models[kind].load(directory, device=device)
 
 
+# --checkpoint names chosen on held-out episodes without a reward: (its path, why a run may lack it)
+CHOSEN_WITHOUT_REWARDS = {
+    "best-val": (rundir.best_val_checkpoint_path, "no validation has run yet"),
+    "best-rank": (
+        rundir.best_rank_checkpoint_path,
+        "no temporal_rank was logged: trained before it existed, or held-out episodes too short for ladders",
+    ),
+}
+
+
 def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "cpu"):
     """(inference model, run.json, config) of a run: final (``model/``), ``best`` (by return), ``best-val``
     (by validation loss) or ``best-rank`` (by held-out temporal_rank; neither uses a reward), or a step's
@@ -77,10 +87,9 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
         path = rundir.best_checkpoint_path(run_dir)
         if not path.is_file():
             raise CheckpointError(f"{run_dir}: no best checkpoint (no evaluation has run yet)")
-    elif checkpoint in ("best-val", "best-rank"):
-        path = (rundir.best_val_checkpoint_path if checkpoint == "best-val" else rundir.best_rank_checkpoint_path)(
-            run_dir
-        )
+    elif checkpoint in CHOSEN_WITHOUT_REWARDS:
+        where, missing = CHOSEN_WITHOUT_REWARDS[checkpoint]
+        path = where(run_dir)
         if not info.get("validation_episodes"):
             raise CheckpointError(
                 f"{run_dir}: --checkpoint {checkpoint} needs held-out validation episodes, and this "
@@ -88,14 +97,7 @@ def load_run_model(run_dir: Path, checkpoint: str | None = None, device: str = "
                 "a validation split)"
             )
         if not path.is_file():
-            why = (
-                "no validation has run yet"
-                if checkpoint == "best-val"
-                else (
-                    "no temporal_rank was logged: trained before it existed, or held-out episodes too short for ladders"
-                )
-            )
-            raise CheckpointError(f"{run_dir}: no {checkpoint} checkpoint ({why})")
+            raise CheckpointError(f"{run_dir}: no {checkpoint} checkpoint ({missing})")
     else:
         try:
             step = None if checkpoint is None else int(checkpoint)
