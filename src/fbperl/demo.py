@@ -38,6 +38,21 @@ STEPS = {"hilp": 24_000}
 FB_STEPS = 16_000
 
 
+# What the held-out protocol measured of each demo recipe (docs/studies/held-out-maze-data: the recipe unchanged on
+# four maze datasets it was not tuned on, its final checkpoint against its best evaluation), printed under the
+# demo's table. The study page holds the runs and the command that reproduces them; the README quotes these lines.
+HELD_OUT_PROTOCOL = {
+    "maze-cpu-hilp": (
+        "Held-out protocol (docs/studies/held-out-maze-data): on maze data it was not tuned on, this recipe's "
+        "final checkpoint kept ≥ 80 % of its best evaluation in 2 of 2 runs so far (0.98, 1.00)."
+    ),
+    "maze-cpu-tiles": (
+        "Held-out protocol (docs/studies/held-out-maze-data): on maze data it was not tuned on, this recipe's "
+        "final checkpoint kept ≥ 80 % of its best evaluation in 6 of 8 runs (once 0.09: it lost the start room)."
+    ),
+}
+
+
 def demo_recipe(agent: str) -> str:
     """The recipe ``fbperl demo --agent AGENT`` trains on without ``--recipe``."""
     return RECIPES.get(agent, FB_RECIPE)
@@ -316,7 +331,8 @@ def _score_table(eval_csv: Path, baselines: dict, tasks: list[str]) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def format_table(table: pd.DataFrame, agent: str) -> str:
+def format_table(table: pd.DataFrame, agent: str, recipe: str | None = None) -> str:
+    """The demo's markdown table; under it, the held-out protocol's line for ``recipe`` where it has one."""
     lines = [
         f"| task | {agent} return (± 95% CI) | random policy return | map-aware controller return "
         f"| final distance to target (random) | goal success (random) |",
@@ -333,6 +349,8 @@ def format_table(table: pd.DataFrame, agent: str) -> str:
             success += f" ({100 * row['random goal success']:.0f}%)"
         ci = "" if np.isnan(row["agent_ci"]) else f" ± {row['agent_ci']:.1f}"
         lines.append(f"| {row['task']} | {row['agent']:.1f}{ci} | {rnd} | {ceiling} | {distance} | {success} |")
+    if recipe in HELD_OUT_PROTOCOL:
+        lines += ["", HELD_OUT_PROTOCOL[recipe]]
     return "\n".join(lines)
 
 
@@ -345,7 +363,7 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, bes
     names = list(GOALS)
     split = len(names) - (len(names) + len(tasks)) // 2  # goals drawn here; the helper draws as many rollouts
     helper_goals = beside.submit(goal_trajectories, run_dir / MODEL_DIR, names[split:], settings)
-    markdown = format_table(table, settings.agent)
+    markdown = format_table(table, settings.agent, settings.recipe or demo_recipe(settings.agent))
     atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())
     files = [out_dir / "demo_table.md"]
     files += plot_learning_curves(

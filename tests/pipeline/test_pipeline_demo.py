@@ -25,6 +25,10 @@ def test_quick_demo_writes_table_and_plots_and_reuses_its_dataset(tmp_path, caps
     rows = [line for line in (out / "demo_table.md").read_text().splitlines() if line.startswith("| reach_")]
     assert [row.split("|")[1].strip() for row in rows] == list_tasks("point_mass_maze")
     assert "map-aware controller return" in printed and "goals (12 in 4 rooms)" in printed
+    from fbperl.demo import HELD_OUT_PROTOCOL
+
+    assert HELD_OUT_PROTOCOL["maze-cpu-hilp"] in printed
+    assert (out / "demo_table.md").read_text().rstrip().endswith(HELD_OUT_PROTOCOL["maze-cpu-hilp"])
     for row in rows:
         cells = [c.strip() for c in row.split("|")[1:-1]]
         agent, random_return, controller = float(cells[1].split("±")[0]), float(cells[2]), float(cells[3])
@@ -140,6 +144,38 @@ def test_demo_recipes_per_agent():
 
     assert demo_recipe("hilp") == "maze-cpu-hilp"
     assert demo_recipe("fb") == demo_recipe("fbperl-light") == demo_recipe("vcfb") == "maze-cpu-tiles"
+
+
+def test_the_table_states_the_held_out_protocols_result_for_the_shipped_recipes():
+    from pathlib import Path
+
+    from fbperl.demo import HELD_OUT_PROTOCOL, demo_recipe, format_table
+
+    table = pd.DataFrame(
+        [
+            {
+                "task": "reach_top_left",
+                "agent": 800.0,
+                "agent_ci": 10.0,
+                "random policy": 0.1,
+                "controller": 950.0,
+                "distance": 0.05,
+                "random distance": 0.4,
+                "goal success": np.nan,
+                "random goal success": np.nan,
+            }
+        ]
+    )
+    readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
+    for agent in ("hilp", "fb"):
+        recipe = demo_recipe(agent)
+        lines = format_table(table, agent, recipe).splitlines()
+        assert lines[2] == "| reach_top_left | 800.0 ± 10.0 | 0.1 | 950 | 0.050 (0.400) |  |"
+        assert lines[-2:] == ["", HELD_OUT_PROTOCOL[recipe]]
+        measured = HELD_OUT_PROTOCOL[recipe].split("): ", 1)[1]  # the README quotes what the demo prints
+        assert measured in readme, recipe
+    assert format_table(table, "fb", "maze-cpu-20step") == format_table(table, "fb")  # no protocol, no line
+    assert len(format_table(table, "fb").splitlines()) == 3
 
 
 def test_demo_updates_per_agent_and_evaluation_at_half():
