@@ -48,7 +48,8 @@ HELD_OUT_PROTOCOL = {
     ),
     "maze-cpu-tiles": (
         "Held-out protocol (docs/studies/held-out-maze-data): on maze data it was not tuned on, this recipe's "
-        "final checkpoint kept ≥ 80 % of its best evaluation in 6 of 8 runs (once 0.09: it lost the start room)."
+        "final checkpoint kept ≥ 80 % of its best evaluation in 9 of 12 runs (3 seeds x 4 datasets; 0.71, 0.57 and "
+        "0.09 in the others)."
     ),
 }
 

@@ -27,7 +27,7 @@ from fbperl.report.stats import summarise_matrix
 KEEP = 0.8  # the bar: the final checkpoint keeps >= 80 % of the run's best evaluation
 RECIPES = {"hilp": "maze-cpu-hilp", "fb": "maze-cpu-tiles"}
 DATASETS = ["startroom_hold50", "rest_hold40", "waypoint_noise05", "waypoint_noise2_startroom"]
-SELECTORS = ["final", "best-val", "best-rank", "normalised"]
+SELECTORS = {"final": "final", "best-val": "best-val", "best-rank": "best-rank", "normalised": "scale-free loss"}
 
 
 def run_scores(run_dir: Path) -> dict | None:
@@ -90,13 +90,13 @@ def selector_table(frame: pd.DataFrame) -> str:
         "|---|---|---:|---:|---:|",
     ]
     for agent, group in frame.groupby("agent", sort=False):
-        for selector in SELECTORS:
+        for selector, label in SELECTORS.items():
             if selector not in group or group[selector].isna().all():
                 continue
             chosen = group.dropna(subset=[selector])
             lost = 100 * (chosen["best"] - chosen[selector]) / chosen["best"]
             lines.append(
-                f"| `{RECIPES[agent]}` ({agent}) | {selector} | {len(chosen)} | {lost.mean():.0f} "
+                f"| `{RECIPES[agent]}` ({agent}) | {label} | {len(chosen)} | {lost.mean():.0f} "
                 f"| {int((lost > 100 * (1 - KEEP)).sum())} |"
             )
     return "\n".join(lines)
