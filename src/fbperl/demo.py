@@ -99,6 +99,9 @@ class DemoSettings:
     def updates(self) -> int:
         return self.steps if self.steps is not None else demo_steps(self.agent)
 
+    def recipe_name(self) -> str:
+        return self.recipe or demo_recipe(self.agent)
+
     def evaluation_period(self) -> int:
         return self.eval_every if self.eval_every is not None else max(1, self.updates() // 2)
 
@@ -175,9 +178,7 @@ def run_demo(out_dir: Path, settings: DemoSettings | None = None, progress: bool
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data_path = _ensure_dataset(out_dir / "data" / settings.dataset_name(), settings, progress)
-    cfg = resolve_config(
-        settings.agent, settings.recipe or demo_recipe(settings.agent), settings.overrides(), domain=DOMAIN
-    )
+    cfg = resolve_config(settings.agent, settings.recipe_name(), settings.overrides(), domain=DOMAIN)
     run_dir = out_dir / "run"
     tasks = list_tasks(DOMAIN)
     with _Beside() as beside:
@@ -364,7 +365,7 @@ def _write_outputs(out_dir, run_dir, model, dataset, tasks, table, settings, bes
     names = list(GOALS)
     split = len(names) - (len(names) + len(tasks)) // 2  # goals drawn here; the helper draws as many rollouts
     helper_goals = beside.submit(goal_trajectories, run_dir / MODEL_DIR, names[split:], settings)
-    markdown = format_table(table, settings.agent, settings.recipe or demo_recipe(settings.agent))
+    markdown = format_table(table, settings.agent, settings.recipe_name())
     atomic_write_bytes(out_dir / "demo_table.md", (markdown + "\n").encode())
     files = [out_dir / "demo_table.md"]
     files += plot_learning_curves(

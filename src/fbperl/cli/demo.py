@@ -49,7 +49,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from fbperl.demo import DATASETS, QUICK, DemoSettings, demo_recipe, format_table, run_demo
+    from fbperl.demo import DATASETS, QUICK, DemoSettings, format_table, run_demo
 
     settings = QUICK if args.quick else DemoSettings()
     collector, options = DATASETS[args.data]
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     settings = dataclasses.replace(settings, **changes)
     started = time.time()
     result = run_demo(Path(args.out), settings, progress=not args.no_progress)
-    print(format_table(result.table, settings.agent, settings.recipe or demo_recipe(settings.agent)))
+    print(format_table(result.table, settings.agent, settings.recipe_name()))
     print(f"\nwrote {', '.join(str(f) for f in result.files if f.suffix != '.pdf')} in {time.time() - started:.0f} s")
     print(
         f"next: fbperl report {result.out_dir / 'run'} --out {result.out_dir / 'report'}"
