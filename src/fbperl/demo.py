@@ -44,7 +44,7 @@ FB_STEPS = 16_000
 HELD_OUT_PROTOCOL = {
     "maze-cpu-hilp": (
         "Held-out protocol (docs/studies/held-out-maze-data): on maze data it was not tuned on, this recipe's "
-        "final checkpoint kept ≥ 80 % of its best evaluation in 2 of 2 runs so far (0.98, 1.00)."
+        "final checkpoint kept ≥ 80 % of its best evaluation in 10 of 10 runs so far (0.81 to 1.00)."
     ),
     "maze-cpu-tiles": (
         "Held-out protocol (docs/studies/held-out-maze-data): on maze data it was not tuned on, this recipe's "
