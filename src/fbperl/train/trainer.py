@@ -276,13 +276,15 @@ class Trainer:
         self.sinks.scalars(self.step, losses, prefix="val")
         loss, rank = losses[rundir.VALIDATION_TOTAL], losses.get(rundir.TEMPORAL_RANK, np.nan)
         better_val, better_rank = loss < self.best_val, rank > self.best_rank  # loss is never NaN; NaN rank: False
-        self.best_val, self.best_rank = min(loss, self.best_val), rank if better_rank else self.best_rank
-        if better_val or better_rank:  # one payload for both files
-            payload = dict(self.payload(), background_eval=None)
-            if better_val:
-                ckpt.save_best_val(self.run_dir, payload)
-            if better_rank:
-                ckpt.save_best_rank(self.run_dir, payload)
+        if not (better_val or better_rank):
+            return
+        self.best_val = loss if better_val else self.best_val
+        self.best_rank = rank if better_rank else self.best_rank
+        payload = dict(self.payload(), background_eval=None)  # one payload (holding the new bests) for both files
+        if better_val:
+            ckpt.save_best_val(self.run_dir, payload)
+        if better_rank:
+            ckpt.save_best_rank(self.run_dir, payload)
 
     def _checkpoint(self) -> None:
         ckpt.save_checkpoint(self.run_dir, self.step, self.payload(), self.cfg.train.keep_checkpoints)
